@@ -1,0 +1,35 @@
+# The default PhysGraph run: the offline backends, every stage swappable from the
+# command line, e.g. `physgraph run dataset.path=DIR detector=geometric exporter=[json]`.
+# Each group's options are the installed plugins (`physgraph plugins` lists them); a
+# plugin's config comes from its own dataclass, so a third-party plugin needs no YAML here.
+defaults:
+  - dataset: scene
+  - detector: geometric
+  - embedder: color_hist
+  - map: gaussian
+  - part_segmenter: geometric
+  - reasoner: rules
+  - exporter: [json, mujoco]
+  - _self_
+
+# The method's parameters (paper defaults); see physgraph_core/pipeline/params.py.
+pipeline:
+  association:
+    lambda_geo: 0.3
+    delta_s: 0.25
+  keyframes:
+    count: 3
+  mass:
+    n_voxels: 64
+  seed: 0
+
+progress: true
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,76 @@
+"""``physgraph``: run (a Hydra job), demo (offline end to end), plugins (what is installed)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import PhysGraphError
+
+USAGE = """usage: physgraph {run,demo,plugins} ...
+
+  run [OVERRIDES...] [-m]   compose conf/config.yaml with Hydra overrides and build a scene graph
+  demo [--out DIR]          render the procedural demo scene and run the offline pipeline on it
+  plugins                   list every installed plugin: kind, name, package, description
+"""
+
+
+def cmd_plugins(argv: list[str]) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..registry import load_registry
+
+    argparse.ArgumentParser(prog="physgraph plugins").parse_args(argv)
+    table = Table(title="PhysGraph plugins")
+    for col in ("kind", "name", "package", "description"):
+        table.add_column(col)
+    for spec in load_registry().specs():
+        table.add_row(spec.kind, spec.name, spec.package, spec.description)
+    Console(width=160).print(table)
+    return 0
+
+
+def cmd_demo(argv: list[str]) -> int:
+    """Render the procedural demo scene, then run the default offline pipeline on it."""
+    from ..synth import build_demo_scene, write_scene
+    from .app import hydra_entry
+
+    ap = argparse.ArgumentParser(prog="physgraph demo", description=cmd_demo.__doc__)
+    ap.add_argument("--out", type=Path, default=Path("outputs/demo"), help="output folder")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for the run")
+    args = ap.parse_args(argv)
+    out = args.out.resolve()
+    scene_dir = out / "scene"
+    print(f"rendering the demo scene (seed {args.seed}, {args.frames} frames) into {scene_dir}")
+    write_scene(build_demo_scene(seed=args.seed, n_frames=args.frames), scene_dir)
+    return hydra_entry([f"dataset.path={scene_dir}", f"hydra.run.dir={out / 'run'}", *args.overrides])
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(USAGE)
+        return 0 if argv else 1
+    cmd, rest = argv[0], argv[1:]
+    try:
+        if cmd == "run":
+            from .app import hydra_entry
+
+            return hydra_entry(rest)
+        if cmd == "demo":
+            return cmd_demo(rest)
+        if cmd == "plugins":
+            return cmd_plugins(rest)
+    except PhysGraphError as exc:
+        print(f"physgraph: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"physgraph: unknown command {cmd!r}\n{USAGE}", file=sys.stderr)
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,40 @@
+"""Errors that name what was wrong: the file, frame, field or key.
+
+Every error a user can cause derives from ``PhysGraphError``; the CLI prints its message
+alone, without a traceback.
+"""
+
+from __future__ import annotations
+
+
+class PhysGraphError(Exception):
+    """Base of all user-facing errors."""
+
+
+class InputError(PhysGraphError):
+    """Bad input data: names the file and, where known, the frame and field."""
+
+    def __init__(self, message: str, *, path: object = None, frame: int | None = None,
+                 field: str | None = None) -> None:
+        where = []
+        if path is not None:
+            where.append(f"file {path}")
+        if frame is not None:
+            where.append(f"frame {frame}")
+        if field is not None:
+            where.append(f"field {field!r}")
+        self.path, self.frame, self.field = path, frame, field
+        super().__init__(f"{message} ({', '.join(where)})" if where else message)
+
+
+class ConfigError(PhysGraphError):
+    """An invalid configuration value: names the key."""
+
+
+class PluginNotFoundError(ConfigError):
+    """An unknown plugin name: lists the names that exist for that kind."""
+
+    def __init__(self, kind: str, name: str, available: list[str]) -> None:
+        self.kind, self.name, self.available = kind, name, available
+        names = ", ".join(sorted(available)) or "(none installed)"
+        super().__init__(f"unknown {kind} plugin {name!r}; available {kind} plugins: {names}")

@@ -1,0 +1,152 @@
+"""From reasoner answers to 3D joints, aggregated over an object's key frames.
+
+Revolute: the picked start/end hinge vertices give axis and origin (a knob with no
+hinge turns about its surface normal through its centre). Prismatic: along the outward
+surface normal (drawers) or along the picked polygon edge (sliding parts). Parts seen in
+several key frames are matched by their 3D centroids; the joint kept is the candidate
+most consistent with the others (smallest summed axis angle and line distance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..types import AABB, Joint, Material, PartAnswer, PartView
+
+DEFAULT_REVOLUTE_LIMITS = (0.0, float(np.pi / 2))
+
+
+@dataclass
+class PartObservation:
+    """One part in one key frame with what the reasoner said about it."""
+
+    view: PartView
+    answer: PartAnswer
+    joint: Joint | None
+    points: np.ndarray
+
+
+@dataclass
+class PartTrack:
+    """Observations of one physical part across key frames."""
+
+    observations: list[PartObservation] = field(default_factory=list)
+
+    @property
+    def centroid(self) -> np.ndarray:
+        return np.mean([o.view.centroid for o in self.observations], axis=0)
+
+    @property
+    def size(self) -> float:
+        return float(max(max(o.view.extent_2d) for o in self.observations))
+
+
+def _unit(v: np.ndarray) -> np.ndarray | None:
+    n = float(np.linalg.norm(v))
+    return v / n if np.isfinite(n) and n > 1e-6 else None
+
+
+def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB) -> Joint | None:
+    """The 3D joint an answer describes, or None when it is fixed or not liftable."""
+    if answer.motion == "revolute":
+        if answer.hinge is None:  # knob: axis normal to the supporting plane
+            return Joint("revolute", view.normal.copy(), view.centroid.copy(),
+                         DEFAULT_REVOLUTE_LIMITS)
+        s, e = answer.hinge
+        n_vert = len(view.vertices_3d)
+        if not (0 <= s < n_vert and 0 <= e < n_vert) or s == e:
+            return None
+        axis = _unit(view.vertices_3d[e] - view.vertices_3d[s])
+        if axis is None:
+            return None
+        return Joint("revolute", axis, view.vertices_3d[s].copy(), DEFAULT_REVOLUTE_LIMITS)
+    if answer.motion == "prismatic":
+        if answer.slide_edge is None:
+            axis = view.normal.copy()
+        else:
+            if not 0 <= answer.slide_edge < len(view.edge_directions):
+                return None
+            axis = _unit(view.edge_directions[answer.slide_edge])
+            if axis is None:
+                return None
+        depth_along = float(np.abs(aabb.extent) @ np.abs(axis))
+        return Joint("prismatic", axis, view.centroid.copy(), (0.0, 0.8 * depth_along))
+    return None
+
+
+def line_distance(o1: np.ndarray, a1: np.ndarray, o2: np.ndarray, a2: np.ndarray) -> float:
+    """Minimum distance between two 3D lines (point, unit direction)."""
+    cross = np.cross(a1, a2)
+    n = np.linalg.norm(cross)
+    d = o2 - o1
+    if n < 1e-8:  # parallel
+        return float(np.linalg.norm(np.cross(d, a1)))
+    return float(abs(d @ cross) / n)
+
+
+def axis_angle(a1: np.ndarray, a2: np.ndarray) -> float:
+    """Angle between two axes up to sign, in radians (the articulation metric's OE)."""
+    c = abs(float(np.clip(a1 @ a2, -1.0, 1.0)))
+    return float(np.arccos(min(c, 1.0)))
+
+
+def most_consistent(joints: list[Joint]) -> Joint:
+    """The candidate with the smallest summed disagreement with the others."""
+    if len(joints) <= 2:
+        return joints[0]
+    cost = []
+    for j in joints:
+        c = 0.0
+        for k in joints:
+            c += axis_angle(j.axis, k.axis)
+            if j.type == "revolute":
+                c += line_distance(j.origin, j.axis, k.origin, k.axis) / 0.05
+        cost.append(c)
+    return joints[int(np.argmin(cost))]
+
+
+def group_parts(observations: list[PartObservation]) -> list[PartTrack]:
+    """Match part observations across key frames by label and 3D centroid distance."""
+    tracks: list[PartTrack] = []
+    for obs in sorted(observations, key=lambda o: -o.view.area_px):
+        best, best_d = None, np.inf
+        for t in tracks:
+            if t.observations[0].answer.label != obs.answer.label:
+                continue
+            if obs.answer.label == "body":  # one body per object
+                best, best_d = t, 0.0
+                break
+            d = float(np.linalg.norm(t.centroid - obs.view.centroid))
+            tol = max(0.05, 0.5 * min(t.size, max(obs.view.extent_2d)))
+            if d < tol and d < best_d:
+                best, best_d = t, d
+        if best is None:
+            tracks.append(PartTrack([obs]))
+        else:
+            best.observations.append(obs)
+    return tracks
+
+
+def aggregate_joint(track: PartTrack) -> Joint | None:
+    """Majority motion type over the track; the most consistent joint of that type."""
+    votes: dict[str, int] = {}
+    for o in track.observations:
+        votes[o.answer.motion] = votes.get(o.answer.motion, 0) + 1
+    motion = max(sorted(votes), key=lambda m: votes[m])
+    joints = [o.joint for o in track.observations
+              if o.joint is not None and o.joint.type == motion]
+    return most_consistent(joints) if joints else None
+
+
+def aggregate_materials(track: PartTrack) -> list[tuple[Material, float]]:
+    """Average the candidate material probabilities over the track's observations."""
+    score: dict[str, float] = {}
+    by_name: dict[str, Material] = {}
+    for o in track.observations:
+        for mat, p in o.answer.materials:
+            score[mat.name] = score.get(mat.name, 0.0) + p / len(track.observations)
+            by_name[mat.name] = mat
+    ranked = sorted(score.items(), key=lambda kv: (-kv[1], kv[0]))
+    return [(by_name[name], p) for name, p in ranked]

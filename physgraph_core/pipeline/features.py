@@ -1,0 +1,31 @@
+"""Masked Average Pooling of L2-normalised per-pixel features (the paper's MAP)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def l2_normalize(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Unit vectors along ``axis`` (zero vectors stay zero)."""
+    n = np.linalg.norm(x, axis=axis, keepdims=True)
+    return (x / np.maximum(n, 1e-12)).astype(np.float32)
+
+
+def masked_average_pool(feature_map: np.ndarray, masks: list[np.ndarray]) -> np.ndarray:
+    """``f_i = sum(M_i * F / |F|) / sum(M_i)``, then L2-normalised: one row per mask.
+
+    ``feature_map`` is (h, w, D), possibly at a lower resolution than the masks; masks are
+    resized (nearest) to it. An empty mask gives a zero row.
+    """
+    h, w, dim = feature_map.shape
+    unit = l2_normalize(feature_map.reshape(-1, dim).astype(np.float32))
+    out = np.zeros((len(masks), dim), dtype=np.float32)
+    for i, mask in enumerate(masks):
+        if mask.shape != (h, w):
+            ys = (np.arange(h) * mask.shape[0] / h).astype(int)
+            xs = (np.arange(w) * mask.shape[1] / w).astype(int)
+            mask = mask[ys][:, xs]
+        m = mask.reshape(-1).astype(bool)
+        if m.any():
+            out[i] = unit[m].mean(axis=0)
+    return l2_normalize(out)

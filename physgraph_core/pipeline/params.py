@@ -1,0 +1,39 @@
+"""The method's own parameters (not a backend's): association, key frames, mass.
+
+Defaults are the paper's (lambda = 0.3, delta_s = 0.25, N_v = 64, 3 key frames).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class AssociationParams:
+    lambda_geo: float = 0.3  # weight of the geometric term S_geo (paper's lambda)
+    delta_s: float = 0.25  # similarity threshold below which a new object starts
+    min_points: int = 30  # detections lifting to fewer valid points are dropped (counted)
+    min_detections: int = 2  # objects seen fewer times are removed as noise
+    merge_overlap: float = 0.7  # post-merge: AABB overlap ratio of the smaller object ...
+    merge_cosine: float = 0.8  # ... and feature cosine above which duplicates merge
+
+
+@dataclass
+class KeyframeParams:
+    count: int = 3  # key frames per object
+    min_score: float = 0.5  # detections below this confidence are never key frames
+
+
+@dataclass
+class MassParams:
+    n_voxels: int = 64  # N_v: voxels sampled inside each object's AABB
+    knn: int = 8  # neighbours searched when propagating materials to hidden Gaussians
+    visibility_tolerance: float = 0.03  # metres: depth test margin for visibility
+
+
+@dataclass
+class PipelineParams:
+    association: AssociationParams = field(default_factory=AssociationParams)
+    keyframes: KeyframeParams = field(default_factory=KeyframeParams)
+    mass: MassParams = field(default_factory=MassParams)
+    seed: int = 0

@@ -1,0 +1,210 @@
+"""Object-centric perception: detect, embed, lift, associate, keep key frames.
+
+``Perception`` is an incremental builder: feed frames one at a time with ``add_frame``
+(from a data source or a live stream) and read the mapped objects with ``objects()``.
+Association is the paper's: ``S = lambda * IoU(B_j, box of lifted points)
++ (1 - lambda) * cos(f_k, f_j)`` over the objects that overlap in space; below
+``delta_s`` a new object starts, else features are averaged by detection count and the
+Gaussians united.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..interfaces import Detector, Embedder, MapBackend
+from ..types import AABB, Detection, Frame, Gaussians
+from .params import AssociationParams, KeyframeParams
+
+
+@dataclass(order=True)
+class KeyframeCandidate:
+    """A detection that may serve as one of an object's key frames."""
+
+    area: int
+    frame_index: int
+    score: float = field(compare=False)
+    mask: np.ndarray = field(compare=False, repr=False)
+
+
+@dataclass
+class TrackedObject:
+    """An object being mapped: its Gaussians, running feature and key frames."""
+
+    id: int
+    gaussians: Gaussians
+    feature: np.ndarray
+    aabb: AABB
+    n_detections: int = 1
+    labels: Counter[str] = field(default_factory=Counter)
+    keyframes: list[KeyframeCandidate] = field(default_factory=list)  # min-heap by area
+
+    @property
+    def label(self) -> str:
+        return self.labels.most_common(1)[0][0] if self.labels else "object"
+
+
+@dataclass
+class PerceptionStats:
+    """What perception saw and skipped, for the run's provenance."""
+
+    frames: int = 0
+    detections: int = 0
+    dropped_few_points: int = 0
+    frames_without_detections: int = 0
+    new_objects: int = 0
+    merges: int = 0
+    removed_noise: int = 0
+    post_merged: int = 0
+
+
+def cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cosine similarity of a vector against rows (safe for zero vectors)."""
+    na = np.linalg.norm(a) + 1e-12
+    nb = np.linalg.norm(b, axis=-1) + 1e-12
+    return (b @ a) / (na * nb)
+
+
+def boxes_iou(box: AABB, mins: np.ndarray, maxs: np.ndarray) -> np.ndarray:
+    """3D IoU of one box against many (vectorised)."""
+    lo = np.maximum(mins, box.min)
+    hi = np.minimum(maxs, box.max)
+    inter = np.prod(np.clip(hi - lo, 0.0, None), axis=1)
+    vol = np.prod(np.clip(maxs - mins, 0.0, None), axis=1)
+    union = vol + box.volume - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+class Perception:
+    """The incremental object map built from a stream of frames."""
+
+    def __init__(
+        self,
+        detector: Detector,
+        embedder: Embedder,
+        map_backend: MapBackend,
+        association: AssociationParams | None = None,
+        keyframes: KeyframeParams | None = None,
+    ) -> None:
+        self.detector = detector
+        self.embedder = embedder
+        self.map = map_backend
+        self.assoc = association or AssociationParams()
+        self.kf = keyframes or KeyframeParams()
+        self.stats = PerceptionStats()
+        self._objects: dict[int, TrackedObject] = {}
+        self._next_id = 1
+
+    # -- streaming -----------------------------------------------------------------------
+    def add_frame(self, frame: Frame) -> list[int]:
+        """Detect and associate one frame; return the object id of each kept detection."""
+        self.stats.frames += 1
+        detections = self.detector.detect(frame)
+        if not detections:
+            self.stats.frames_without_detections += 1
+            return []
+        self.stats.detections += len(detections)
+        features = self.embedder.embed(frame, detections)
+        assigned: list[int] = []
+        for det, feat in zip(detections, features):
+            g = self.map.lift(frame, det, feat)
+            if len(g) < self.assoc.min_points:
+                self.stats.dropped_few_points += 1
+                continue
+            assigned.append(self._associate(frame, det, feat, g))
+        return assigned
+
+    def _associate(self, frame: Frame, det: Detection, feat: np.ndarray, g: Gaussians) -> int:
+        box = self.map.aabb(g)
+        match = self._best_match(box, feat)
+        if match is None:
+            obj = TrackedObject(self._next_id, g, feat.astype(np.float32), box)
+            self._objects[obj.id] = obj
+            self._next_id += 1
+            self.stats.new_objects += 1
+        else:
+            obj = self._objects[match]
+            n = obj.n_detections
+            obj.feature = ((n * obj.feature + feat) / (n + 1)).astype(np.float32)
+            obj.gaussians = self.map.merge(obj.gaussians, g)
+            obj.aabb = self.map.aabb(obj.gaussians)
+            obj.n_detections += 1
+            self.stats.merges += 1
+        obj.labels[det.label] += 1
+        self._offer_keyframe(obj, frame.index, det)
+        return obj.id
+
+    def _best_match(self, box: AABB, feat: np.ndarray) -> int | None:
+        if not self._objects:
+            return None
+        ids = np.fromiter(self._objects.keys(), dtype=np.int64)
+        objs = [self._objects[i] for i in ids]
+        mins = np.stack([o.aabb.min for o in objs])
+        maxs = np.stack([o.aabb.max for o in objs])
+        iou = boxes_iou(box, mins, maxs)
+        overlapping = iou > 0
+        if not overlapping.any():
+            return None
+        feats = np.stack([objs[i].feature for i in np.nonzero(overlapping)[0]])
+        s = self.assoc.lambda_geo * iou[overlapping] + (1 - self.assoc.lambda_geo) * cosine(
+            feat, feats
+        )
+        best = int(np.argmax(s))
+        if s[best] < self.assoc.delta_s:
+            return None
+        return int(ids[overlapping][best])
+
+    def _offer_keyframe(self, obj: TrackedObject, frame_index: int, det: Detection) -> None:
+        if det.score < self.kf.min_score:
+            return
+        self._push_keyframe(obj, KeyframeCandidate(det.area, frame_index, det.score, det.mask))
+
+    def _push_keyframe(self, obj: TrackedObject, cand: KeyframeCandidate) -> None:
+        """Keep the ``count`` largest-mask detections (a min-heap by area)."""
+        if len(obj.keyframes) < self.kf.count:
+            heapq.heappush(obj.keyframes, cand)
+        elif cand > obj.keyframes[0]:
+            heapq.heapreplace(obj.keyframes, cand)
+
+    # -- results -------------------------------------------------------------------------
+    def objects(self) -> list[TrackedObject]:
+        """Mapped objects after noise removal and post-merge of duplicates."""
+        kept = [o for o in self._objects.values() if o.n_detections >= self.assoc.min_detections]
+        self.stats.removed_noise = len(self._objects) - len(kept)
+        return self._post_merge(kept)
+
+    def _post_merge(self, objs: list[TrackedObject]) -> list[TrackedObject]:
+        """Merge objects that mostly contain one another and look alike."""
+        objs = sorted(objs, key=lambda o: -o.aabb.volume)
+        merged = True
+        while merged:
+            merged = False
+            for i, big in enumerate(objs):
+                for small in objs[i + 1:]:
+                    inter = AABB(np.maximum(big.aabb.min, small.aabb.min),
+                                 np.minimum(big.aabb.max, small.aabb.max))
+                    ratio = inter.volume / max(small.aabb.volume, 1e-12)
+                    cos = float(cosine(big.feature, small.feature[None])[0])
+                    if ratio > self.assoc.merge_overlap and cos > self.assoc.merge_cosine:
+                        self._absorb(big, small)
+                        objs.remove(small)
+                        self.stats.post_merged += 1
+                        merged = True
+                        break
+                if merged:
+                    break
+        return sorted(objs, key=lambda o: o.id)
+
+    def _absorb(self, big: TrackedObject, small: TrackedObject) -> None:
+        n, m = big.n_detections, small.n_detections
+        big.feature = ((n * big.feature + m * small.feature) / (n + m)).astype(np.float32)
+        big.gaussians = self.map.merge(big.gaussians, small.gaussians)
+        big.aabb = self.map.aabb(big.gaussians)
+        big.n_detections = n + m
+        big.labels.update(small.labels)
+        for cand in small.keyframes:
+            self._push_keyframe(big, cand)

@@ -1,0 +1,142 @@
+"""Physical reasoning for one mapped object: parts, joints, materials, mass.
+
+Per key frame: part masks -> visual prompt -> reasoner answer -> 3D joints. Across key
+frames: parts matched in 3D, joints aggregated; then the material field gives the mass.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable
+
+import numpy as np
+
+from ..geometry import backproject
+from ..interfaces import PartSegmenter, Reasoner
+from ..types import Frame, Material, ObjectNode, PartEdge, PartNode
+from .articulation import (
+    PartObservation,
+    PartTrack,
+    aggregate_joint,
+    aggregate_materials,
+    group_parts,
+    lift_joint,
+)
+from .material_field import (
+    MaterialField,
+    mass_range,
+    propagate_hidden,
+    visible_part_labels,
+    voxel_field,
+)
+from .params import MassParams
+from .perception import TrackedObject
+from .visual_prompt import reasoning_view
+
+FALLBACK_MATERIAL = Material("unknown", 1.0e9, 0.3, 1000.0, "placeholder: no material answer")
+
+
+def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmenter: PartSegmenter,
+                  reasoner: Reasoner, up: np.ndarray, mass: MassParams) -> ObjectNode:
+    """Build the object's node with its part graph and mass."""
+    object_id = str(obj.id)
+    observations: list[PartObservation] = []
+    labels: Counter[str] = Counter()
+    keyframes = sorted(obj.keyframes, key=lambda k: -k.area)
+    views = []
+    for kf in keyframes:
+        frame = frame_of(kf.frame_index)
+        part_masks = segmenter.segment(frame, kf.mask)
+        view = reasoning_view(object_id, obj.label, frame, kf.mask, part_masks, obj.aabb, up)
+        answer = reasoner.reason(view)
+        labels[answer.object_label] += 1
+        by_index = {a.part_index: a for a in answer.parts}
+        for pv in view.parts:
+            ans = by_index.get(pv.index)
+            if ans is None:
+                continue
+            pts = backproject(frame.depth, frame.intrinsics, frame.pose, pv.mask, 2)
+            observations.append(PartObservation(pv, ans, lift_joint(pv, ans, obj.aabb), pts))
+        views.append((frame, view))
+    tracks = group_parts(observations)
+    parts = [_part_node(object_id, i, t) for i, t in enumerate(tracks)]
+    node = ObjectNode(
+        id=object_id,
+        label=labels.most_common(1)[0][0] if labels else obj.label,
+        aabb=obj.aabb,
+        mass_kg=0.0,
+        parts=parts,
+        part_edges=_part_edges(parts, tracks),
+        feature=obj.feature,
+        gaussians=obj.gaussians,
+        n_detections=obj.n_detections,
+        keyframes=[k.frame_index for k in keyframes],
+    )
+    _assign_mass(node, tracks, views, mass)
+    return node
+
+
+def _part_node(object_id: str, i: int, track: PartTrack) -> PartNode:
+    label = track.observations[0].answer.label
+    candidates = aggregate_materials(track)
+    material = candidates[0][0] if candidates else FALLBACK_MATERIAL
+    points = np.concatenate([o.points for o in track.observations])
+    votes = Counter(o.answer.motion for o in track.observations)
+    return PartNode(
+        id=f"{object_id}.{i}",
+        label=label,
+        joint=aggregate_joint(track),
+        material=material,
+        material_candidates=candidates,
+        points=points[:: max(1, len(points) // 4000)],
+        confidence=votes.most_common(1)[0][1] / len(track.observations),
+    )
+
+
+def _part_edges(parts: list[PartNode], tracks: list[PartTrack]) -> list[PartEdge]:
+    """Handles to the nearest moving part ("handle opens door"); movers to the body."""
+    body = next((p for p in parts if p.label == "body"), None)
+    movers = [(p, t) for p, t in zip(parts, tracks) if p.joint is not None]
+    edges: list[PartEdge] = []
+    for part, track in zip(parts, tracks):
+        if part.joint is not None and body is not None:
+            verb = "rotates about a hinge on" if part.joint.type == "revolute" else "slides in"
+            edges.append(PartEdge(part.id, body.id, f"{part.label} {verb} {body.label}"))
+        elif part.label in ("handle", "knob") and movers:
+            mover, _ = min(movers, key=lambda m: float(np.linalg.norm(m[1].centroid - track.centroid)))
+            verb = "opens" if part.label == "handle" else "controls"
+            edges.append(PartEdge(part.id, mover.id, f"{part.label} {verb} {mover.label}"))
+    return edges
+
+
+def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params: MassParams) -> None:
+    """Material field over the object's Gaussians; mass from its occupied voxels."""
+    g = node.gaussians
+    if g is None or len(g) == 0:
+        return
+    materials: list[Material] = []
+    index: dict[str, int] = {}
+    candidates: list[list[tuple[Material, float]]] = []
+    part_material: dict[int, int] = {}  # id(PartView) -> material index
+    for part, track in zip(node.parts, tracks):
+        if part.material.name not in index:
+            index[part.material.name] = len(materials)
+            materials.append(part.material)
+            candidates.append(part.material_candidates)
+        for o in track.observations:
+            part_material[id(o.view)] = index[part.material.name]
+    if not materials:
+        materials, candidates = [FALLBACK_MATERIAL], [[]]
+    labels = np.full(len(g), -1, dtype=np.int64)
+    for frame, view in views:
+        masks = [pv.mask for pv in view.parts if id(pv) in part_material]
+        mats = [part_material[id(pv)] for pv in view.parts if id(pv) in part_material]
+        seen = visible_part_labels(g, frame, masks, mats, params.visibility_tolerance)
+        labels = np.where(labels < 0, seen, labels)
+    body = next((index[p.material.name] for p in node.parts if p.label == "body"), 0)
+    labels = propagate_hidden(g, labels, params.knn, body)
+    centers, vlabels, vol = voxel_field(g, labels, len(materials), node.aabb, params.n_voxels)
+    field = MaterialField(materials, labels, centers, vlabels, vol)
+    node.mass_kg = field.mass_kg
+    node.mass_range_kg = mass_range(field, candidates)
+

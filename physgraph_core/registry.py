@@ -1,0 +1,183 @@
+"""The one plugin registry: pluggy hooks over the ``physgraph`` entry-point group.
+
+Each plugin declares ``(kind, name, factory, config dataclass, description)``. The registry
+stores the config dataclass in Hydra's ConfigStore under the group of its kind, so
+``physgraph run detector=NAME`` works for a plugin that ships no YAML, and builds backends
+from a config node by its ``name`` field only: no config ever names an import path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal, cast, get_args
+
+import pluggy
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from . import hookspecs
+from .errors import ConfigError, PluginNotFoundError
+from .interfaces import (
+    DataSource,
+    Detector,
+    Embedder,
+    Exporter,
+    MapBackend,
+    PartSegmenter,
+    PluginConfig,
+    Reasoner,
+)
+
+ENTRY_POINT_GROUP = "physgraph"
+
+PluginKind = Literal[
+    "dataset", "detector", "embedder", "map", "part_segmenter", "reasoner", "exporter"
+]
+KINDS: tuple[str, ...] = get_args(PluginKind)
+INTERFACE_OF: dict[str, type] = {
+    "dataset": DataSource,
+    "detector": Detector,
+    "embedder": Embedder,
+    "map": MapBackend,
+    "part_segmenter": PartSegmenter,
+    "reasoner": Reasoner,
+    "exporter": Exporter,
+}
+# Several exporters run in one job, so each exporter's config lives at exporter.<name>.
+MULTI_KINDS = frozenset({"exporter"})
+
+
+@dataclass
+class PluginSpec:
+    """What one plugin declares about itself."""
+
+    kind: str
+    name: str
+    factory: Callable[[Any], Any]
+    config: type[PluginConfig]
+    description: str
+    package: str = "?"
+
+
+class Registry:
+    """All plugins of all installed packages, by kind and name."""
+
+    def __init__(self) -> None:
+        self._specs: dict[tuple[str, str], PluginSpec] = {}
+        self._current_package = "?"
+
+    # -- declaration ---------------------------------------------------------------------
+    def register(
+        self,
+        *,
+        kind: str,
+        name: str,
+        factory: Callable[[Any], Any],
+        config: type[PluginConfig],
+        description: str,
+    ) -> None:
+        """Declare one plugin; called from a ``physgraph_register`` hook."""
+        if kind not in KINDS:
+            raise ConfigError(f"plugin {name!r} declares unknown kind {kind!r}; kinds: {KINDS}")
+        if not (dataclasses.is_dataclass(config) and issubclass(config, PluginConfig)):
+            raise ConfigError(f"plugin {kind}/{name}: config must be a PluginConfig dataclass")
+        key = (kind, name)
+        if key in self._specs:
+            other = self._specs[key].package
+            raise ConfigError(
+                f"plugin {kind}/{name} registered twice (by {other} and {self._current_package})"
+            )
+        self._specs[key] = PluginSpec(kind, name, factory, config, description,
+                                      self._current_package)
+
+    # -- lookup --------------------------------------------------------------------------
+    def specs(self, kind: str | None = None) -> list[PluginSpec]:
+        return sorted(
+            (s for s in self._specs.values() if kind is None or s.kind == kind),
+            key=lambda s: (KINDS.index(s.kind), s.name),
+        )
+
+    def names(self, kind: str) -> list[str]:
+        return [s.name for s in self.specs(kind)]
+
+    def spec(self, kind: str, name: str) -> PluginSpec:
+        try:
+            return self._specs[(kind, name)]
+        except KeyError:
+            raise PluginNotFoundError(kind, name, self.names(kind)) from None
+
+    # -- construction --------------------------------------------------------------------
+    def typed_config(self, kind: str, node: DictConfig | dict[str, Any] | PluginConfig,
+                     key: str | None = None) -> PluginConfig:
+        """Validate a config node against its plugin's dataclass (names the bad key)."""
+        if isinstance(node, PluginConfig):
+            return node
+        raw = OmegaConf.create(node) if isinstance(node, dict) else node
+        name = raw.get("name")
+        where = key or kind
+        if not name:
+            raise ConfigError(f"config {where!r} has no 'name' selecting a {kind} plugin")
+        spec = self.spec(kind, str(name))
+        try:
+            merged = OmegaConf.merge(OmegaConf.structured(spec.config), raw)
+            return cast(PluginConfig, OmegaConf.to_object(merged))
+        except OmegaConfBaseException as exc:
+            full_key = f"{where}.{exc.full_key}" if getattr(exc, "full_key", None) else where
+            raise ConfigError(f"invalid config value at {full_key!r}: {exc.msg}") from None
+
+    def create(self, kind: str, node: DictConfig | dict[str, Any] | PluginConfig,
+               key: str | None = None) -> Any:
+        """Build the backend a config node selects, checking it implements its interface."""
+        cfg = self.typed_config(kind, node, key)
+        spec = self.spec(kind, cfg.name)
+        backend = spec.factory(cfg)
+        interface = INTERFACE_OF[kind]
+        if not isinstance(backend, interface):
+            raise ConfigError(
+                f"plugin {kind}/{spec.name} from {spec.package} built a "
+                f"{type(backend).__name__}, which is not a {interface.__name__}"
+            )
+        return backend
+
+    # -- Hydra ---------------------------------------------------------------------------
+    def store_configs(self) -> None:
+        """Put every plugin's config dataclass into Hydra's ConfigStore by kind."""
+        from hydra.core.config_store import ConfigStore
+
+        cs = ConfigStore.instance()
+        for spec in self.specs():
+            node = spec.config(name=spec.name)
+            package = f"{spec.kind}.{spec.name}" if spec.kind in MULTI_KINDS else None
+            cs.store(group=spec.kind, name=spec.name, node=node, package=package,
+                     provider=spec.package)
+
+
+_REGISTRY: Registry | None = None
+
+
+def plugin_manager() -> pluggy.PluginManager:
+    """A pluggy manager with the hook specs and every installed entry point loaded."""
+    pm = pluggy.PluginManager(ENTRY_POINT_GROUP)
+    pm.add_hookspecs(hookspecs)
+    pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
+    return pm
+
+
+def load_registry(refresh: bool = False) -> Registry:
+    """The registry of all installed plugins (built once per process)."""
+    global _REGISTRY
+    if _REGISTRY is not None and not refresh:
+        return _REGISTRY
+    registry = Registry()
+    pm = plugin_manager()
+    dist_of = {id(plugin): dist.project_name for plugin, dist in pm.list_plugin_distinfo()}
+    for plugin in pm.get_plugins():
+        registry._current_package = dist_of.get(id(plugin), "?")
+        hook = getattr(plugin, "physgraph_register", None)
+        if hook is not None:
+            hook(registry=registry)
+    registry._current_package = "?"
+    _REGISTRY = registry
+    return registry

@@ -1,0 +1,28 @@
+"""Synthetic scenes with exact ground truth: procedural furniture, a seeded room layout,
+a CPU ray-casting renderer and a writer for the scene-folder format.
+
+``physgraph demo`` uses ``build_demo_scene`` + ``write_scene`` to make the scene the
+pipeline then reconstructs, and scores the result against ``gt/scene_graph.json``.
+"""
+
+from __future__ import annotations
+
+from .assets import AssetSpec, JointSpec, PartSpec, load_materials
+from .render import render_frame
+from .scene import CameraPath, SceneSpec, build_demo_scene, default_intrinsics, look_at
+from .writer import scene_graph_to_json, write_scene
+
+__all__ = [
+    "AssetSpec",
+    "CameraPath",
+    "JointSpec",
+    "PartSpec",
+    "SceneSpec",
+    "build_demo_scene",
+    "default_intrinsics",
+    "load_materials",
+    "look_at",
+    "render_frame",
+    "scene_graph_to_json",
+    "write_scene",
+]

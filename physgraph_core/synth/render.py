@@ -1,0 +1,132 @@
+"""CPU ray-casting renderer for synthetic scenes (Open3D RaycastingScene, no GL).
+
+One RaycastingScene is built per scene geometry and cached, with lookup tables from
+Open3D geometry id to object id, part id and base colour; a frame is then one ray cast
+plus flat Lambert shading, so 640x480 frames take tens of milliseconds.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+
+from ..geometry import pixel_rays
+from ..types import Intrinsics
+from .scene import SceneGeometry, SceneSpec
+
+LIGHT_DIR = np.array([0.35, -0.55, 0.76])  # towards the key light (above, front-right)
+AMBIENT = 0.35
+KEY = 0.50
+HEADLIGHT = 0.20
+BACKGROUND = np.array([0.0, 0.0, 0.0])
+
+
+@dataclass
+class _Raycaster:
+    """A built ray-casting scene and per-geometry-id lookups (last row: no hit)."""
+
+    scene: o3d.t.geometry.RaycastingScene
+    instance: np.ndarray  # (G+1,) uint16
+    part: np.ndarray  # (G+1,) uint16
+    color: np.ndarray  # (G+1, 3) float32
+    is_floor: np.ndarray  # (G+1,) bool
+
+
+_CACHE: "weakref.WeakKeyDictionary[SceneGeometry, _Raycaster]" = weakref.WeakKeyDictionary()
+
+
+def _build(geometry: SceneGeometry) -> _Raycaster:
+    """Add every mesh once, remembering which object/part/colour each geometry id is."""
+    scene = o3d.t.geometry.RaycastingScene()
+    rows: list[tuple[int, int, tuple[float, float, float], bool]] = []
+
+    def add(mesh, row: tuple[int, int, tuple[float, float, float], bool]) -> None:
+        tmesh = o3d.t.geometry.TriangleMesh()
+        tmesh.vertex.positions = o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32))
+        tmesh.triangle.indices = o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.int32))
+        gid = scene.add_triangles(tmesh)
+        assert gid == len(rows), "Open3D geometry ids are expected to be sequential"
+        rows.append(row)
+
+    for s in geometry.structure:
+        add(s.mesh, (0, 0, s.color, s.label == "floor"))
+    for obj in geometry.objects:
+        for mesh, color, pid in obj.world_meshes():
+            add(mesh, (obj.id, pid, color, False))
+    rows.append((0, 0, tuple(BACKGROUND), False))
+    return _Raycaster(
+        scene=scene,
+        instance=np.array([r[0] for r in rows], dtype=np.uint16),
+        part=np.array([r[1] for r in rows], dtype=np.uint16),
+        color=np.array([r[2] for r in rows], dtype=np.float32),
+        is_floor=np.array([r[3] for r in rows], dtype=bool),
+    )
+
+
+def raycaster(geometry: SceneGeometry) -> _Raycaster:
+    """The cached ray-casting scene of ``geometry`` (built on first use)."""
+    rc = _CACHE.get(geometry)
+    if rc is None:
+        rc = _build(geometry)
+        _CACHE[geometry] = rc
+    return rc
+
+
+def camera_rays(pose: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """World rays (H, W, 6) with unit directions, and each ray's cos to the optical axis
+    (H, W): z-depth = hit distance x cos."""
+    d_cam = pixel_rays(intr)
+    norm = np.linalg.norm(d_cam, axis=-1)
+    d_cam /= norm[..., None]
+    d_world = d_cam @ pose[:3, :3].T
+    origin = np.broadcast_to(pose[:3, 3], d_world.shape)
+    rays = np.concatenate([origin, d_world], axis=-1).astype(np.float32)
+    return rays, (1.0 / norm).astype(np.float32)
+
+
+def _shade(rc: _Raycaster, gid: np.ndarray, normals: np.ndarray, rays: np.ndarray,
+           t: np.ndarray) -> np.ndarray:
+    """Base colour x (ambient + key Lambert + headlight), floor with faint 0.5 m tiles."""
+    dirs = rays[..., 3:]
+    # Face normals towards the camera (two-sided shading).
+    flip = np.sign(np.sum(normals * dirs, axis=-1, keepdims=True))
+    n = -normals * np.where(flip == 0, 1.0, flip)
+    light = LIGHT_DIR / np.linalg.norm(LIGHT_DIR)
+    key = np.clip(n @ light, 0.0, None)
+    head = np.clip(np.sum(-dirs * n, axis=-1), 0.0, None)
+    base = rc.color[gid]
+    floor = rc.is_floor[gid]
+    if floor.any():
+        pts = rays[..., :3][floor] + rays[..., 3:][floor] * t[floor][:, None]
+        tiles = (np.floor(pts[:, 0] / 0.5) + np.floor(pts[:, 1] / 0.5)) % 2
+        base[floor] *= (0.94 + 0.06 * tiles)[:, None]
+    rgb = base * (AMBIENT + KEY * key + HEADLIGHT * head)[..., None]
+    return np.clip(rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+
+def render_frame(scene_spec: SceneSpec, pose: np.ndarray, intrinsics: Intrinsics | None = None,
+                 depth_noise: float = 0.0, rng: np.random.Generator | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Render one view: (rgb uint8 HxWx3, z-depth float32 m (0 = no hit), instance ids
+    uint16, part ids uint16). ``depth_noise`` adds Gaussian noise of that std (m) x depth^2
+    (a Kinect-like model); off by default so ground truth is exact."""
+    intr = intrinsics or scene_spec.intrinsics
+    rc = raycaster(scene_spec.geometry)
+    rays, cos = camera_rays(pose, intr)
+    ans = rc.scene.cast_rays(o3d.core.Tensor(rays))
+    t = ans["t_hit"].numpy()
+    raw = ans["geometry_ids"].numpy()
+    hit = np.isfinite(t) & (raw != o3d.t.geometry.RaycastingScene.INVALID_ID)
+    gid = np.where(hit, raw, len(rc.instance) - 1).astype(np.int64)
+    t = np.where(hit, t, 0.0).astype(np.float32)
+    rgb = _shade(rc, gid, ans["primitive_normals"].numpy(), rays, t)
+    depth = (t * cos).astype(np.float32)
+    if depth_noise > 0.0:
+        gen = rng or np.random.default_rng(0)
+        sigma = depth_noise * depth**2
+        noisy = depth + gen.normal(0.0, 1.0, depth.shape).astype(np.float32) * sigma
+        depth = np.where(hit, np.maximum(noisy, 0.0), 0.0).astype(np.float32)
+    return rgb, depth, rc.instance[gid], rc.part[gid]

@@ -1,0 +1,1 @@
+"""First-party PhysGraph backends, each registered through the physgraph entry-point group."""

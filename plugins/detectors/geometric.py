@@ -1,0 +1,266 @@
+"""Offline instance detection from depth and colour, with no weights.
+
+1. Structure removal: RANSAC planes in the world frame; a plane that has almost no
+   points behind it (floor, walls) bounds the scene and is removed.
+2. Over-segmentation: connected components of the rest, cut at depth discontinuities
+   and chromaticity edges (chromaticity ignores shading).
+3. Grouping: adjacent segments of one colour whose depths meet (a door and the frame
+   around it, across the gap) are one object; thin segments standing just in front of a
+   neighbour (handles, knobs) belong to it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from physgraph_core.geometry import pixel_rays, transform_points
+from physgraph_core.interfaces import Detector, PluginConfig
+from physgraph_core.types import Detection, Frame
+
+
+@dataclass
+class GeometricDetectorConfig(PluginConfig):
+    scale: float = 0.5  # work at this fraction of the image resolution
+    depth_edge: float = 0.04  # relative depth jump that separates two surfaces
+    color_edge: float = 0.05  # chromaticity jump that separates two surfaces
+    dark_value: float = 0.1  # below this intensity, colour is not trusted
+    max_planes: int = 5
+    plane_min_fraction: float = 0.05  # of valid pixels, for a plane to be considered
+    plane_tolerance: float = 0.02  # metres
+    structure_behind_fraction: float = 0.02  # points behind a plane for it to still bound
+    ransac_iterations: int = 150
+    min_area_fraction: float = 0.002  # of the image, for a detection to be kept
+    merge_depth: float = 0.04  # metres: same-colour neighbours closer than this join
+    attach_thickness: float = 0.04  # metres: thinner segments join the surface behind
+    seed: int = 0
+
+
+class GeometricDetector(Detector):
+    def __init__(self, cfg: GeometricDetectorConfig) -> None:
+        if not 0 < cfg.scale <= 1:
+            raise ValueError("detector.scale must be in (0, 1]")
+        self.cfg = cfg
+
+    # -- main ----------------------------------------------------------------------------
+    def detect(self, frame: Frame) -> list[Detection]:
+        c = self.cfg
+        K = frame.intrinsics.scaled(c.scale)
+        depth = cv2.resize(frame.depth, (K.width, K.height), interpolation=cv2.INTER_NEAREST)
+        rgb = cv2.resize(frame.rgb, (K.width, K.height), interpolation=cv2.INTER_AREA)
+        valid = np.isfinite(depth) & (depth > 0)
+        if valid.sum() < 50:
+            return []
+        cam = pixel_rays(K) * np.where(valid, depth, 0)[..., None]
+        world = transform_points(frame.pose, cam)
+        fg = valid & ~self._structure(world, valid, frame.pose[:3, 3])
+        chroma, bright = _chromaticity(rgb, c.dark_value)
+        labels = self._segments(depth, chroma, bright, fg)
+        labels = self._group(labels, depth, chroma, world)
+        return self._detections(labels, frame)
+
+    # -- 1. structure ----------------------------------------------------------------------
+    def _structure(self, world: np.ndarray, valid: np.ndarray, cam_center: np.ndarray) -> np.ndarray:
+        c = self.cfg
+        rng = np.random.default_rng(c.seed)
+        pts = world[valid]
+        n_valid = len(pts)
+        searched = np.zeros(n_valid, bool)
+        structure = np.zeros(n_valid, bool)
+        for _ in range(c.max_planes):
+            cand = np.nonzero(~searched)[0]
+            if len(cand) < c.plane_min_fraction * n_valid:
+                break
+            plane = _ransac_plane(pts[cand], c.plane_tolerance, c.ransac_iterations, rng)
+            if plane is None:
+                break
+            normal, d = plane
+            if normal @ cam_center + d < 0:
+                normal, d = -normal, -d
+            dist = pts @ normal + d
+            inl = (np.abs(dist) < c.plane_tolerance) & ~searched
+            if inl.sum() < c.plane_min_fraction * n_valid:
+                break
+            searched |= inl
+            if np.mean(dist < -3 * c.plane_tolerance) < c.structure_behind_fraction:
+                structure |= np.abs(dist) < c.plane_tolerance
+        out = np.zeros(valid.shape, bool)
+        out[valid] = structure
+        return out
+
+    # -- 2. segments -----------------------------------------------------------------------
+    def _segments(self, depth: np.ndarray, chroma: np.ndarray, bright: np.ndarray,
+                  fg: np.ndarray) -> np.ndarray:
+        c = self.cfg
+        boundary = np.zeros(fg.shape, bool)
+        for axis in (0, 1):
+            d0, d1 = _pairs(depth, axis)
+            c0, c1 = _pairs(chroma, axis)
+            b0, b1 = _pairs(bright, axis)
+            f0, f1 = _pairs(fg, axis)
+            jump = np.abs(d1 - d0) > c.depth_edge * np.minimum(d0, d1)
+            colour = (np.linalg.norm(c1 - c0, axis=-1) > c.color_edge) & b0 & b1
+            edge = (jump | colour | (f0 != f1)) & (f0 | f1)
+            sl = [slice(None), slice(None)]
+            sl[axis] = slice(0, -1)
+            boundary[tuple(sl)] |= edge
+        interior = fg & ~boundary
+        labels, _ = ndimage.label(interior)
+        # give thin boundary pixels of the foreground to their nearest segment (<= 2 px)
+        dist, (iy, ix) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+        fill = fg & (labels == 0) & (dist <= 2)
+        labels[fill] = labels[iy[fill], ix[fill]]
+        return labels
+
+    # -- 3. grouping -----------------------------------------------------------------------
+    def _group(self, labels: np.ndarray, depth: np.ndarray, chroma: np.ndarray,
+               world: np.ndarray) -> np.ndarray:
+        c = self.cfg
+        n = int(labels.max())
+        if n == 0:
+            return labels
+        idx = np.arange(1, n + 1)
+        mean_chroma = np.stack(
+            [ndimage.mean(chroma[..., k], labels, idx) for k in range(chroma.shape[-1])], axis=1
+        )
+        thickness = _second_extent(world, labels, n)
+        parent = list(range(n + 1))
+
+        def find(a: int) -> int:
+            while parent[a] != a:
+                parent[a] = parent[parent[a]]
+                a = parent[a]
+            return a
+
+        for a, b, ddiff, a_in_front in _adjacency(labels, depth):
+            same_colour = np.linalg.norm(mean_chroma[a - 1] - mean_chroma[b - 1]) < 1.5 * c.color_edge
+            joined = same_colour and ddiff < c.merge_depth
+            attached = ddiff < 3 * c.merge_depth and (
+                (thickness[a] < c.attach_thickness and a_in_front)
+                or (thickness[b] < c.attach_thickness and not a_in_front)
+            )
+            if joined or attached:
+                parent[find(a)] = find(b)
+        roots = np.array([find(i) for i in range(n + 1)])
+        return roots[labels] * (labels > 0)
+
+    def _detections(self, labels: np.ndarray, frame: Frame) -> list[Detection]:
+        c = self.cfg
+        H, W = frame.depth.shape
+        h, w = labels.shape
+        ys = np.minimum((np.arange(H) * h / H).astype(int), h - 1)
+        xs = np.minimum((np.arange(W) * w / W).astype(int), w - 1)
+        full = labels[ys][:, xs]
+        full[~(frame.depth > 0)] = 0
+        ids, counts = np.unique(full[full > 0], return_counts=True)
+        out: list[Detection] = []
+        for k, count in zip(ids, counts):
+            if count < c.min_area_fraction * H * W:
+                continue
+            mask = full == k
+            box = Detection.box_of(mask)
+            touches = box[0] == 0 or box[1] == 0 or box[2] == W or box[3] == H
+            out.append(Detection(mask, "object", 0.6 if touches else 0.9, box))
+        return out
+
+
+def _pairs(a: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each pixel and its next neighbour along ``axis``."""
+    if axis == 0:
+        return a[:-1], a[1:]
+    return a[:, :-1], a[:, 1:]
+
+
+def _chromaticity(rgb: np.ndarray, dark: float) -> tuple[np.ndarray, np.ndarray]:
+    """(r, g) chromaticity and a mask of pixels bright enough to trust it."""
+    f = rgb.astype(np.float32)
+    s = f.sum(axis=-1, keepdims=True)
+    chroma = f[..., :2] / np.maximum(s, 1e-6)
+    return chroma, (s[..., 0] / (3 * 255.0)) > dark
+
+
+def _ransac_plane(pts: np.ndarray, tol: float, iters: int,
+                  rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
+    """The plane with most inliers among random 3-point hypotheses, refit by SVD."""
+    if len(pts) < 3:
+        return None
+    sub = pts[rng.choice(len(pts), size=min(len(pts), 3000), replace=False)]
+    tri = sub[rng.integers(0, len(sub), size=(iters, 3))]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(normals, axis=1)
+    ok = norm > 1e-9
+    if not ok.any():
+        return None
+    normals = normals[ok] / norm[ok, None]
+    ds = -np.einsum("ij,ij->i", normals, tri[ok, 0])
+    counts = (np.abs(sub @ normals.T + ds) < tol).sum(axis=0)
+    best = int(np.argmax(counts))
+    inl = sub[np.abs(sub @ normals[best] + ds[best]) < tol]
+    centroid = inl.mean(axis=0)
+    _, _, vt = np.linalg.svd(inl - centroid, full_matrices=False)
+    normal = vt[-1]
+    return normal, float(-normal @ centroid)
+
+
+def _second_extent(world: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
+    """Second-largest principal extent (m) of each segment: small for rods and handles."""
+    out = np.full(n + 1, np.inf)
+    flat = labels.reshape(-1)
+    pts = world.reshape(-1, 3)
+    order = np.argsort(flat, kind="stable")
+    bounds = np.searchsorted(flat[order], np.arange(n + 2))
+    for k in range(1, n + 1):
+        sel = order[bounds[k]:bounds[k + 1]]
+        if len(sel) < 5:
+            out[k] = 0.0
+            continue
+        p = pts[sel] - pts[sel].mean(axis=0)
+        _, _, vt = np.linalg.svd(p[:: max(1, len(p) // 500)], full_matrices=False)
+        proj = p @ vt.T
+        ext = np.sort(np.percentile(proj, 98, axis=0) - np.percentile(proj, 2, axis=0))[::-1]
+        out[k] = ext[1]
+    return out
+
+
+def _adjacency(labels: np.ndarray, depth: np.ndarray) -> list[tuple[int, int, float, bool]]:
+    """Neighbouring segment pairs (within 3 px): |median depth step|, lower id in front."""
+    base = int(labels.max()) + 1
+    keys, steps = [], []
+    for axis in (0, 1):
+        for k in (1, 2, 3):
+            if axis == 0:
+                la, lb, da, db = labels[:-k], labels[k:], depth[:-k], depth[k:]
+            else:
+                la, lb, da, db = labels[:, :-k], labels[:, k:], depth[:, :-k], depth[:, k:]
+            sel = (la > 0) & (lb > 0) & (la != lb)
+            a, b = la[sel].astype(np.int64), lb[sel].astype(np.int64)
+            diff = (db[sel] - da[sel]).astype(np.float64)  # > 0 where a is in front
+            lo = np.minimum(a, b)
+            keys.append(lo * base + np.maximum(a, b))
+            steps.append(np.where(a == lo, diff, -diff))  # > 0 where lo is in front
+    key, step = np.concatenate(keys), np.concatenate(steps)
+    if len(key) == 0:
+        return []
+    order = np.argsort(key, kind="stable")
+    key, step = key[order], step[order]
+    uniq, first, count = np.unique(key, return_index=True, return_counts=True)
+    out = []
+    for kk, f, cnt in zip(uniq, first, count):
+        if cnt < 3:
+            continue
+        med = float(np.median(step[f:f + cnt]))
+        out.append((int(kk // base), int(kk % base), abs(med), med > 0))
+    return out
+
+
+def register(registry) -> None:  # type: ignore[no-untyped-def]
+    registry.register(
+        kind="detector",
+        name="geometric",
+        factory=GeometricDetector,
+        config=GeometricDetectorConfig,
+        description="Instances from depth and colour: structure planes removed, edges, grouping",
+    )

@@ -1,0 +1,10 @@
+"""Embedders: one feature vector per detection."""
+
+from physgraph_core.hookspecs import hookimpl
+
+
+@hookimpl
+def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
+    from . import color_hist
+
+    color_hist.register(registry)

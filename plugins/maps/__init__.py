@@ -1,0 +1,10 @@
+"""Map backends: how each object's 3D geometry is represented and merged."""
+
+from physgraph_core.hookspecs import hookimpl
+
+
+@hookimpl
+def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
+    from . import gaussian
+
+    gaussian.register(registry)

@@ -1,0 +1,10 @@
+"""Part segmenters: split one object's mask in a key frame into part masks."""
+
+from physgraph_core.hookspecs import hookimpl
+
+
+@hookimpl
+def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
+    from . import geometric
+
+    geometric.register(registry)

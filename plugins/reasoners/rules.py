@@ -1,0 +1,210 @@
+"""Offline rule reasoner: a knowledge base of category priors plus geometric tests.
+
+Objects: the detector's label when the knowledge base knows it, else the category whose
+typical dimensions (and mask fill: a table's legs leave holes) fit best. Parts, on
+articulated categories: level patches are tops, thin patches are handles, upright
+rectangular panels are fronts; a front whose handle sits near one side edge is a door
+hinged on the other edge, a wide front with a centred handle is a drawer. Materials are
+the category's candidates with cited constants.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from physgraph_core.interfaces import PluginConfig, Reasoner
+from physgraph_core.pipeline.visual_prompt import in_plane_axes
+from physgraph_core.types import Material, PartAnswer, PartView, ReasoningView, RelationQuery, ViewAnswer
+
+
+@dataclass
+class RulesReasonerConfig(PluginConfig):
+    level_cos: float = 0.8  # |normal . up| above this: a level patch (top, shelf)
+    handle_thickness: float = 0.05  # m: patches thinner than this are handles
+    handle_max_length: float = 0.4  # m
+    side_offset: float = 0.2  # handle offset (fraction of width) that marks a door
+    contact: float = 0.05  # m: gap under which two boxes touch
+
+
+def load_knowledge_base() -> dict[str, Any]:
+    text = resources.files(__package__).joinpath("knowledge_base.json").read_text("utf-8")
+    return json.loads(text)
+
+
+class RulesReasoner(Reasoner):
+    def __init__(self, cfg: RulesReasonerConfig) -> None:
+        self.cfg = cfg
+        self.kb = load_knowledge_base()
+        self.materials = {
+            name: Material(name, m["youngs_modulus_pa"], m["poisson_ratio"], m["density_kg_m3"],
+                           m["source"])
+            for name, m in self.kb["materials"].items()
+        }
+
+    # -- objects ---------------------------------------------------------------------------
+    def categorize(self, view: ReasoningView) -> str:
+        label = view.detector_label.strip().lower()
+        if label in self.kb["categories"]:
+            return label
+        ext = view.object_aabb.extent
+        up = np.abs(view.up) / np.linalg.norm(view.up)
+        height = float(ext @ up)
+        horiz = sorted(_horizontal(ext, up), reverse=True)
+        ys, xs = np.nonzero(view.object_mask)
+        box_area = max((xs.max() - xs.min() + 1) * (ys.max() - ys.min() + 1), 1)
+        fill = float(view.object_mask.sum() / box_area)
+        dims = np.log(np.maximum([horiz[0], horiz[1], height], 0.01))
+        best, best_cost = "object", np.inf
+        for name, cat in self.kb["categories"].items():
+            proto = np.log(np.asarray(cat["dims"]))
+            cost = float(np.abs(dims - proto).sum()) + 2.0 * abs(fill - cat["fill"])
+            if cost < best_cost:
+                best, best_cost = name, cost
+        return best
+
+    # -- parts -----------------------------------------------------------------------------
+    def reason(self, view: ReasoningView) -> ViewAnswer:
+        category = self.categorize(view)
+        cat = self.kb["categories"].get(category, {})
+        labels = self._part_labels(view, bool(cat.get("articulated")))
+        answers = []
+        handles = [p for p in view.parts if labels[p.index] == "handle"]
+        for part in view.parts:
+            label = labels[part.index]
+            answer = PartAnswer(part.index, label, "fixed")
+            if label == "front":
+                answer = self._front(view, part, handles)
+            answer.materials = self._materials(cat, answer.label)
+            answers.append(answer)
+        return ViewAnswer(category, answers, {"reasoner": "rules"})
+
+    def _part_labels(self, view: ReasoningView, articulated: bool) -> dict[int, str]:
+        c = self.cfg
+        up = view.up / np.linalg.norm(view.up)
+        labels: dict[int, str] = {}
+        biggest = max(view.parts, key=lambda p: p.area_px).index if view.parts else -1
+        for p in view.parts:
+            w, h = p.extent_2d
+            if min(w, h) < c.handle_thickness and max(w, h) < c.handle_max_length \
+                    and p.index != biggest:
+                labels[p.index] = "handle"
+            elif abs(p.normal @ up) > c.level_cos:
+                labels[p.index] = "top"
+            elif articulated and _is_panel(p):
+                labels[p.index] = "front"
+            else:
+                labels[p.index] = "body"
+        if not articulated:
+            # a plain object: its biggest patch is the body, upright rods are legs
+            for p in view.parts:
+                if labels[p.index] == "body" and p.index != biggest and p.extent_2d[1] > 2.5 * p.extent_2d[0]:
+                    labels[p.index] = "leg"
+        return labels
+
+    def _front(self, view: ReasoningView, part: PartView, handles: list[PartView]) -> PartAnswer:
+        """Door or drawer, from where its handle is and its shape."""
+        h_axis, v_axis = in_plane_axes(part.normal, view.up, view.frame.pose)
+        w, h = part.extent_2d
+        handle = _handle_on(part, handles)
+        offset = 0.0
+        if handle is not None:
+            offset = float((handle.centroid - part.centroid) @ h_axis) / max(w, 1e-6)
+        if handle is not None and abs(offset) > self.cfg.side_offset:
+            hinge_side = -np.sign(offset)  # hinge on the edge away from the handle
+            return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, h_axis, v_axis, hinge_side))
+        if w >= 1.2 * h or (handle is not None and w >= 0.8 * h):
+            return PartAnswer(part.index, "drawer", "prismatic")
+        # a tall front with no telling handle: hinge on the side nearer the object's edge
+        rel = (part.centroid - view.object_aabb.center) @ h_axis
+        side = 1.0 if rel > 0 else -1.0
+        return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, h_axis, v_axis, side))
+
+    def _materials(self, cat: dict[str, Any], label: str) -> list[tuple[Material, float]]:
+        table = cat.get("materials", {})
+        probs = table.get(label) or table.get("body") or self.kb["default_materials"]
+        return [(self.materials[m], float(p)) for m, p in sorted(probs.items(), key=lambda kv: -kv[1])]
+
+    # -- relations -------------------------------------------------------------------------
+    def relate(self, query: RelationQuery) -> tuple[str, float]:
+        a, b = query.source.aabb, query.target.aabb
+        up = query.up / np.linalg.norm(query.up)
+        k = int(np.argmax(np.abs(up)))
+        sign = np.sign(up[k])
+        a_lo, a_hi = (a.min[k], a.max[k]) if sign > 0 else (-a.max[k], -a.min[k])
+        b_lo, b_hi = (b.min[k], b.max[k]) if sign > 0 else (-b.max[k], -b.min[k])
+        other = [i for i in range(3) if i != k]
+        overlap = all(a.min[i] < b.max[i] and b.min[i] < a.max[i] for i in other)
+        if overlap and abs(a_lo - b_hi) < self.cfg.contact:
+            return "on", 0.9
+        if overlap and abs(b_lo - a_hi) < self.cfg.contact:
+            return "under", 0.9
+        inside = np.all(a.min >= b.min - self.cfg.contact) and np.all(a.max <= b.max + self.cfg.contact)
+        if inside:
+            return "in", 0.7
+        gap = np.maximum(np.maximum(a.min - b.max, b.min - a.max), 0.0)
+        if float(np.linalg.norm(gap)) < self.cfg.contact:
+            return "attached to", 0.5
+        return "next to", 0.6
+
+
+def _horizontal(ext: np.ndarray, up: np.ndarray) -> list[float]:
+    k = int(np.argmax(up))
+    return [float(ext[i]) for i in range(3) if i != k]
+
+
+def _is_panel(p: PartView) -> bool:
+    """An upright, roughly rectangular patch big enough to be a door or drawer front."""
+    w, h = p.extent_2d
+    if min(w, h) < 0.08 or max(w, h) / max(min(w, h), 1e-6) > 6:
+        return False
+    return len(p.vertices_2d) <= 8
+
+
+def _handle_on(part: PartView, handles: list[PartView]) -> PartView | None:
+    """The handle whose centre lies within the part's 2D bounding box."""
+    ys, xs = np.nonzero(part.mask)
+    for hd in handles:
+        hy, hx = np.nonzero(hd.mask)
+        cy, cx = hy.mean(), hx.mean()
+        if xs.min() - 3 <= cx <= xs.max() + 3 and ys.min() - 3 <= cy <= ys.max() + 3:
+            return hd
+    return None
+
+
+def _hinge(part: PartView, h_axis: np.ndarray, v_axis: np.ndarray, side: float) -> tuple[int, int] | None:
+    """Start and end vertices of the hinge edge on ``side``, ordered by the right-hand rule.
+
+    The door opens towards its outward normal: the axis must satisfy
+    ``(axis x (centroid - origin)) . normal > 0``.
+    """
+    v3 = part.vertices_3d
+    ok = np.nonzero(np.all(np.isfinite(v3), axis=1))[0]
+    if len(ok) < 2:
+        return None
+    rel = v3[ok] - part.centroid
+    along = rel @ h_axis * side
+    w = part.extent_2d[0]
+    edge = ok[along > along.max() - 0.2 * w]
+    if len(edge) < 2:
+        return None
+    height = (v3[edge] - part.centroid) @ v_axis
+    s, e = int(edge[np.argmin(height)]), int(edge[np.argmax(height)])
+    axis = v3[e] - v3[s]
+    if np.cross(axis, part.centroid - v3[s]) @ part.normal < 0:
+        s, e = e, s
+    return s, e
+
+
+def register(registry) -> None:  # type: ignore[no-untyped-def]
+    registry.register(
+        kind="reasoner",
+        name="rules",
+        factory=RulesReasoner,
+        config=RulesReasonerConfig,
+        description="Knowledge-base priors and geometric tests; cited material constants (offline)",
+    )
