@@ -19,6 +19,7 @@ from scipy import ndimage
 
 from physgraph_core.geometry import pixel_rays, transform_points
 from physgraph_core.interfaces import Detector, PluginConfig
+from physgraph_core.segmentation import chromaticity, edge_pixels, segments
 from physgraph_core.types import Detection, Frame
 
 
@@ -28,12 +29,12 @@ class GeometricDetectorConfig(PluginConfig):
     depth_edge: float = 0.04  # relative depth jump that separates two surfaces
     color_edge: float = 0.05  # chromaticity jump that separates two surfaces
     dark_value: float = 0.1  # below this intensity, colour is not trusted
-    max_planes: int = 5
-    plane_min_fraction: float = 0.05  # of valid pixels, for a plane to be considered
+    max_planes: int = 6
+    plane_min_fraction: float = 0.02  # of valid pixels, for a plane to be considered
     plane_tolerance: float = 0.02  # metres
     structure_behind_fraction: float = 0.02  # points behind a plane for it to still bound
     ransac_iterations: int = 150
-    min_area_fraction: float = 0.002  # of the image, for a detection to be kept
+    min_area_fraction: float = 0.0005  # of the image, for a detection to be kept
     merge_depth: float = 0.04  # metres: same-colour neighbours closer than this join
     attach_thickness: float = 0.04  # metres: thinner segments join the surface behind
     seed: int = 0
@@ -57,10 +58,11 @@ class GeometricDetector(Detector):
         cam = pixel_rays(K) * np.where(valid, depth, 0)[..., None]
         world = transform_points(frame.pose, cam)
         fg = valid & ~self._structure(world, valid, frame.pose[:3, 3])
-        chroma, bright = _chromaticity(rgb, c.dark_value)
+        chroma, bright = chromaticity(rgb, c.dark_value)
         labels = self._segments(depth, chroma, bright, fg)
         labels = self._group(labels, depth, chroma, world)
-        return self._detections(labels, frame)
+        labels = self._drop_structure(labels, world, valid, frame.pose[:3, 3])
+        return self._detections(labels, frame, depth)
 
     # -- 1. structure ----------------------------------------------------------------------
     def _structure(self, world: np.ndarray, valid: np.ndarray, cam_center: np.ndarray) -> np.ndarray:
@@ -91,29 +93,33 @@ class GeometricDetector(Detector):
         out[valid] = structure
         return out
 
+    def _drop_structure(self, labels: np.ndarray, world: np.ndarray, valid: np.ndarray,
+                        cam_center: np.ndarray) -> np.ndarray:
+        """Remove planar segments that bound the scene (wall pieces too small for RANSAC)."""
+        c = self.cfg
+        pts_all = world[valid][:: max(1, int(valid.sum()) // 5000)]
+        for k in np.unique(labels[labels > 0]):
+            pts = world[labels == k]
+            if len(pts) < 20:
+                continue
+            centroid = pts.mean(axis=0)
+            _, _, vt = np.linalg.svd(pts[:: max(1, len(pts) // 1000)] - centroid, full_matrices=False)
+            normal = vt[-1]
+            if np.sqrt(np.mean(((pts - centroid) @ normal) ** 2)) > c.plane_tolerance / 2:
+                continue
+            if normal @ (cam_center - centroid) < 0:
+                normal = -normal
+            behind = (pts_all - centroid) @ normal < -3 * c.plane_tolerance
+            if behind.mean() < c.structure_behind_fraction:
+                labels = np.where(labels == k, 0, labels)
+        return labels
+
     # -- 2. segments -----------------------------------------------------------------------
     def _segments(self, depth: np.ndarray, chroma: np.ndarray, bright: np.ndarray,
                   fg: np.ndarray) -> np.ndarray:
         c = self.cfg
-        boundary = np.zeros(fg.shape, bool)
-        for axis in (0, 1):
-            d0, d1 = _pairs(depth, axis)
-            c0, c1 = _pairs(chroma, axis)
-            b0, b1 = _pairs(bright, axis)
-            f0, f1 = _pairs(fg, axis)
-            jump = np.abs(d1 - d0) > c.depth_edge * np.minimum(d0, d1)
-            colour = (np.linalg.norm(c1 - c0, axis=-1) > c.color_edge) & b0 & b1
-            edge = (jump | colour | (f0 != f1)) & (f0 | f1)
-            sl = [slice(None), slice(None)]
-            sl[axis] = slice(0, -1)
-            boundary[tuple(sl)] |= edge
-        interior = fg & ~boundary
-        labels, _ = ndimage.label(interior)
-        # give thin boundary pixels of the foreground to their nearest segment (<= 2 px)
-        dist, (iy, ix) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
-        fill = fg & (labels == 0) & (dist <= 2)
-        labels[fill] = labels[iy[fill], ix[fill]]
-        return labels
+        boundary = edge_pixels(fg, depth, chroma, bright, c.depth_edge, c.color_edge)
+        return segments(fg, boundary, depth, chroma, c.depth_edge, c.color_edge)
 
     # -- 3. grouping -----------------------------------------------------------------------
     def _group(self, labels: np.ndarray, depth: np.ndarray, chroma: np.ndarray,
@@ -147,14 +153,17 @@ class GeometricDetector(Detector):
         roots = np.array([find(i) for i in range(n + 1)])
         return roots[labels] * (labels > 0)
 
-    def _detections(self, labels: np.ndarray, frame: Frame) -> list[Detection]:
+    def _detections(self, labels: np.ndarray, frame: Frame, depth_small: np.ndarray) -> list[Detection]:
         c = self.cfg
         H, W = frame.depth.shape
         h, w = labels.shape
         ys = np.minimum((np.arange(H) * h / H).astype(int), h - 1)
         xs = np.minimum((np.arange(W) * w / W).astype(int), w - 1)
         full = labels[ys][:, xs]
-        full[~(frame.depth > 0)] = 0
+        # a full-resolution pixel keeps its cell's label only if it lies on the same surface
+        cell_depth = depth_small[ys][:, xs]
+        same = np.abs(frame.depth - cell_depth) < c.depth_edge * np.maximum(cell_depth, 1e-6)
+        full[~((frame.depth > 0) & same)] = 0
         ids, counts = np.unique(full[full > 0], return_counts=True)
         out: list[Detection] = []
         for k, count in zip(ids, counts):
@@ -165,21 +174,6 @@ class GeometricDetector(Detector):
             touches = box[0] == 0 or box[1] == 0 or box[2] == W or box[3] == H
             out.append(Detection(mask, "object", 0.6 if touches else 0.9, box))
         return out
-
-
-def _pairs(a: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
-    """Each pixel and its next neighbour along ``axis``."""
-    if axis == 0:
-        return a[:-1], a[1:]
-    return a[:, :-1], a[:, 1:]
-
-
-def _chromaticity(rgb: np.ndarray, dark: float) -> tuple[np.ndarray, np.ndarray]:
-    """(r, g) chromaticity and a mask of pixels bright enough to trust it."""
-    f = rgb.astype(np.float32)
-    s = f.sum(axis=-1, keepdims=True)
-    chroma = f[..., :2] / np.maximum(s, 1e-6)
-    return chroma, (s[..., 0] / (3 * 255.0)) > dark
 
 
 def _ransac_plane(pts: np.ndarray, tol: float, iters: int,
@@ -226,7 +220,8 @@ def _second_extent(world: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
 
 
 def _adjacency(labels: np.ndarray, depth: np.ndarray) -> list[tuple[int, int, float, bool]]:
-    """Neighbouring segment pairs (within 3 px): |median depth step|, lower id in front."""
+    """Neighbouring segment pairs (within 3 px): how close their depths come where they
+    meet (10th percentile of |step|: a junction touches somewhere), lower id in front."""
     base = int(labels.max()) + 1
     keys, steps = [], []
     for axis in (0, 1):
@@ -251,8 +246,9 @@ def _adjacency(labels: np.ndarray, depth: np.ndarray) -> list[tuple[int, int, fl
     for kk, f, cnt in zip(uniq, first, count):
         if cnt < 3:
             continue
-        med = float(np.median(step[f:f + cnt]))
-        out.append((int(kk // base), int(kk % base), abs(med), med > 0))
+        st = step[f:f + cnt]
+        closest = float(np.percentile(np.abs(st), 10))
+        out.append((int(kk // base), int(kk % base), closest, float(np.median(st)) > 0))
     return out
 
 

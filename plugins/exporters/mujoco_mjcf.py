@@ -168,6 +168,7 @@ def _fallback_box(obj: ObjectNode, part: PartNode | None) -> tuple[np.ndarray, n
 
 
 def part_geometry(obj: ObjectNode, part: PartNode) -> PartGeometry:
+    """The part's hull when its points span a volume, else its fallback box."""
     hull = convex_hull(part.points)
     if hull is not None:
         return PartGeometry(hull, np.zeros(3), np.zeros(3), float(hull.volume))
@@ -201,7 +202,8 @@ def contact_params(material: Material) -> dict[str, str]:
     ``solref = [0.05 * 0.08**s, 1]`` (50 ms down to 4 ms, i.e. 2x the default step, critically
     damped); ``solimp = [0.9 + 0.05 s, 0.95 + 0.04 s, 0.001]``. Softer materials grip more:
     sliding ``friction = 1.0 - 0.6 s`` (rubber 1.0, wood ~0.5, steel 0.4), with MuJoCo's
-    default torsional and rolling coefficients.
+    default torsional and rolling coefficients. (A time constant under 2x a larger
+    ``timestep`` is clamped by MuJoCo's ``refsafe``.)
     """
     e = max(float(material.youngs_modulus_pa), 1.0)
     s = min(max((math.log10(e) - 5.0) / 6.0, 0.0), 1.0)

@@ -10,10 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from physgraph_core.geometry import normals_from_depth
 from physgraph_core.interfaces import PartSegmenter, PluginConfig
+from physgraph_core.segmentation import chromaticity, edge_pixels, segments
 from physgraph_core.types import Frame
 
 
@@ -43,25 +43,11 @@ class GeometricPartSegmenter(PartSegmenter):
         rgb = frame.rgb[y0:y1, x0:x1].astype(np.float32)
         normals = normals_from_depth(np.where(mask, depth, 0.0),
                                      frame.intrinsics.cropped(x0, y0, x1, y1))
-        s = rgb.sum(axis=-1)
-        chroma = rgb[..., :2] / np.maximum(s[..., None], 1e-6)
-        bright = s / (3 * 255.0) > c.dark_value
-        cos_edge = np.cos(np.deg2rad(c.normal_edge_deg))
-        boundary = np.zeros(mask.shape, bool)
-        for axis in (0, 1):
-            a = [slice(None), slice(None)]
-            b = [slice(None), slice(None)]
-            a[axis], b[axis] = slice(0, -1), slice(1, None)
-            A, B = tuple(a), tuple(b)
-            jump = np.abs(depth[B] - depth[A]) > c.depth_edge * np.minimum(depth[A], depth[B])
-            has_n = (np.abs(normals[A]).sum(-1) > 0) & (np.abs(normals[B]).sum(-1) > 0)
-            crease = has_n & ((normals[A] * normals[B]).sum(-1) < cos_edge)
-            colour = (np.linalg.norm(chroma[B] - chroma[A], axis=-1) > c.color_edge) & bright[A] & bright[B]
-            boundary[A] |= (jump | crease | colour | (mask[A] != mask[B])) & (mask[A] | mask[B])
-        labels, n = ndimage.label(mask & ~boundary)
-        dist, (iy, ix) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
-        fill = mask & (labels == 0) & (dist <= 2)
-        labels[fill] = labels[iy[fill], ix[fill]]
+        chroma, bright = chromaticity(rgb, c.dark_value)
+        crease = float(np.cos(np.deg2rad(c.normal_edge_deg)))
+        boundary = edge_pixels(mask, depth, chroma, bright, c.depth_edge, c.color_edge, normals, crease)
+        labels = segments(mask, boundary, depth, chroma, c.depth_edge, c.color_edge)
+        n = int(labels.max())
         min_area = max(c.min_area_px, c.min_area_fraction * mask.sum())
         parts = []
         for k, count in enumerate(np.bincount(labels.reshape(-1), minlength=n + 1)):
