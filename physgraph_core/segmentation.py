@@ -51,8 +51,10 @@ def edge_pixels(mask: np.ndarray, depth: np.ndarray, chroma: np.ndarray, bright:
 
 
 def segments(mask: np.ndarray, boundary: np.ndarray, depth: np.ndarray, chroma: np.ndarray,
-             depth_edge: float, color_edge: float, reach: int = 2) -> np.ndarray:
-    """Label image: components of ``mask & ~boundary``, edge pixels joined by similarity."""
+             depth_edge: float, color_edge: float, reach: int = 2,
+             keep_thin: bool = False) -> np.ndarray:
+    """Label image: components of ``mask & ~boundary``; edge pixels join a neighbouring
+    component on the same surface, or else form components of their own."""
     labels, _ = ndimage.label(mask & ~boundary)
     dist, (iy, ix) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
     cand = mask & (labels == 0) & (dist <= reach)
@@ -61,4 +63,75 @@ def segments(mask: np.ndarray, boundary: np.ndarray, depth: np.ndarray, chroma: 
     same &= np.linalg.norm(chroma[cand] - chroma[ny, nx], axis=-1) <= color_edge
     yy, xx = np.nonzero(cand)
     labels[yy[same], xx[same]] = labels[ny[same], nx[same]]
+    if keep_thin:  # what is left is too thin to have an interior (a thin handle): its own
+        rest, _ = ndimage.label(mask & (labels == 0))
+        labels = np.where(rest > 0, rest + labels.max(), labels)
     return labels
+
+
+def adjacent_pairs(labels: np.ndarray, depth: np.ndarray) -> list[tuple[int, int, float, bool]]:
+    """Neighbouring segment pairs (within 3 px): how close their depths come where they
+    meet (10th percentile of |step|: a junction touches somewhere), lower id in front."""
+    base = int(labels.max()) + 1
+    keys, steps = [], []
+    for axis in (0, 1):
+        for k in (1, 2, 3):
+            if axis == 0:
+                la, lb, da, db = labels[:-k], labels[k:], depth[:-k], depth[k:]
+            else:
+                la, lb, da, db = labels[:, :-k], labels[:, k:], depth[:, :-k], depth[:, k:]
+            sel = (la > 0) & (lb > 0) & (la != lb)
+            a, b = la[sel].astype(np.int64), lb[sel].astype(np.int64)
+            diff = (db[sel] - da[sel]).astype(np.float64)  # > 0 where a is in front
+            lo = np.minimum(a, b)
+            keys.append(lo * base + np.maximum(a, b))
+            steps.append(np.where(a == lo, diff, -diff))  # > 0 where lo is in front
+    key, step = np.concatenate(keys), np.concatenate(steps)
+    if len(key) == 0:
+        return []
+    order = np.argsort(key, kind="stable")
+    key, step = key[order], step[order]
+    uniq, first, count = np.unique(key, return_index=True, return_counts=True)
+    out = []
+    for kk, f, cnt in zip(uniq, first, count):
+        if cnt < 3:
+            continue
+        st = step[f:f + cnt]
+        closest = float(np.percentile(np.abs(st), 10))
+        out.append((int(kk // base), int(kk % base), closest, float(np.median(st)) > 0))
+    return out
+
+
+def merge_small(labels: np.ndarray, depth: np.ndarray, chroma: np.ndarray, min_area: int,
+                color_edge: float) -> np.ndarray:
+    """Join fragments smaller than ``min_area`` to same-coloured neighbours.
+
+    A thin handle breaks into pieces at its own shading and depth steps; its pieces share
+    a colour that differs from the door they stand on, so they find each other.
+    """
+    n = int(labels.max())
+    if n == 0:
+        return labels
+    sizes = np.bincount(labels.reshape(-1), minlength=n + 1)
+    idx = np.arange(1, n + 1)
+    mean = np.stack([ndimage.mean(chroma[..., k], labels, idx) for k in range(chroma.shape[-1])], 1)
+    parent = np.arange(n + 1)
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = int(parent[a])
+        return a
+
+    best: dict[int, tuple[float, int]] = {}  # each fragment joins ONE neighbour: no bridges
+    for a, b, _, _ in adjacent_pairs(labels, depth):
+        dist = float(np.linalg.norm(mean[a - 1] - mean[b - 1]))
+        if dist >= 1.5 * color_edge:
+            continue
+        for small, other in ((a, b), (b, a)):
+            if sizes[small] < min_area and dist < best.get(small, (np.inf, 0))[0]:
+                best[small] = (dist, other)
+    for small, (_, other) in sorted(best.items()):
+        parent[find(small)] = find(other)
+    roots = np.array([find(i) for i in range(n + 1)])
+    return roots[labels] * (labels > 0)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..types import AABB, Joint, Material, PartAnswer, PartView
 
@@ -107,26 +108,55 @@ def most_consistent(joints: list[Joint]) -> Joint:
     return joints[int(np.argmin(cost))]
 
 
-def group_parts(observations: list[PartObservation]) -> list[PartTrack]:
-    """Match part observations across key frames by label and 3D centroid distance."""
+def overlap_fraction(points: np.ndarray, tree: cKDTree, radius: float) -> float:
+    """Fraction of ``points`` within ``radius`` of the tree's points."""
+    if len(points) == 0:
+        return 0.0
+    sample = points[:: max(1, len(points) // 500)]
+    d, _ = tree.query(sample, k=1, distance_upper_bound=radius)
+    return float(np.mean(np.isfinite(d)))
+
+
+def group_parts(observations: list[PartObservation], radius: float = 0.03,
+                min_overlap: float = 0.3) -> list[PartTrack]:
+    """Match part observations across key frames by the overlap of their 3D points.
+
+    Labels may differ between views (a door read as a drawer where its handle was hidden):
+    the track's label and motion are then decided by majority vote. All body patches of an
+    object form one body part.
+    """
     tracks: list[PartTrack] = []
+    trees: list[cKDTree] = []
     for obs in sorted(observations, key=lambda o: -o.view.area_px):
-        best, best_d = None, np.inf
-        for t in tracks:
-            if t.observations[0].answer.label != obs.answer.label:
+        is_body = obs.answer.label == "body"
+        best, best_overlap = None, min_overlap
+        for k, t in enumerate(tracks):
+            t_body = t.observations[0].answer.label == "body"
+            if t_body != is_body:
                 continue
-            if obs.answer.label == "body":  # one body per object
-                best, best_d = t, 0.0
+            if t_body:
+                best = k
                 break
-            d = float(np.linalg.norm(t.centroid - obs.view.centroid))
-            tol = max(0.05, 0.5 * min(t.size, max(obs.view.extent_2d)))
-            if d < tol and d < best_d:
-                best, best_d = t, d
+            ov = overlap_fraction(obs.points, trees[k], radius)
+            if ov > best_overlap:
+                best, best_overlap = k, ov
         if best is None:
             tracks.append(PartTrack([obs]))
+            trees.append(cKDTree(obs.points if len(obs.points) else np.zeros((1, 3))))
         else:
-            best.observations.append(obs)
+            tracks[best].observations.append(obs)
+            pts = np.concatenate([o.points for o in tracks[best].observations])
+            trees[best] = cKDTree(pts[:: max(1, len(pts) // 5000)])
     return tracks
+
+
+def majority_label(track: PartTrack) -> str:
+    """The most frequent part label over the track (ties: the largest view's)."""
+    votes: dict[str, int] = {}
+    for o in track.observations:
+        votes[o.answer.label] = votes.get(o.answer.label, 0) + 1
+    top = max(votes.values())
+    return next(o.answer.label for o in track.observations if votes[o.answer.label] == top)
 
 
 def aggregate_joint(track: PartTrack) -> Joint | None:

@@ -20,6 +20,7 @@ from .articulation import (
     aggregate_joint,
     aggregate_materials,
     group_parts,
+    majority_label,
     lift_joint,
 )
 from .material_field import (
@@ -77,7 +78,7 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
 
 
 def _part_node(object_id: str, i: int, track: PartTrack) -> PartNode:
-    label = track.observations[0].answer.label
+    label = majority_label(track)
     candidates = aggregate_materials(track)
     material = candidates[0][0] if candidates else FALLBACK_MATERIAL
     points = np.concatenate([o.points for o in track.observations])

@@ -19,7 +19,7 @@ from scipy import ndimage
 
 from physgraph_core.geometry import pixel_rays, transform_points
 from physgraph_core.interfaces import Detector, PluginConfig
-from physgraph_core.segmentation import chromaticity, edge_pixels, segments
+from physgraph_core.segmentation import adjacent_pairs, chromaticity, edge_pixels, segments
 from physgraph_core.types import Detection, Frame
 
 
@@ -141,7 +141,7 @@ class GeometricDetector(Detector):
                 a = parent[a]
             return a
 
-        for a, b, ddiff, a_in_front in _adjacency(labels, depth):
+        for a, b, ddiff, a_in_front in adjacent_pairs(labels, depth):
             same_colour = np.linalg.norm(mean_chroma[a - 1] - mean_chroma[b - 1]) < 1.5 * c.color_edge
             joined = same_colour and ddiff < c.merge_depth
             attached = ddiff < 3 * c.merge_depth and (
@@ -216,39 +216,6 @@ def _second_extent(world: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
         proj = p @ vt.T
         ext = np.sort(np.percentile(proj, 98, axis=0) - np.percentile(proj, 2, axis=0))[::-1]
         out[k] = ext[1]
-    return out
-
-
-def _adjacency(labels: np.ndarray, depth: np.ndarray) -> list[tuple[int, int, float, bool]]:
-    """Neighbouring segment pairs (within 3 px): how close their depths come where they
-    meet (10th percentile of |step|: a junction touches somewhere), lower id in front."""
-    base = int(labels.max()) + 1
-    keys, steps = [], []
-    for axis in (0, 1):
-        for k in (1, 2, 3):
-            if axis == 0:
-                la, lb, da, db = labels[:-k], labels[k:], depth[:-k], depth[k:]
-            else:
-                la, lb, da, db = labels[:, :-k], labels[:, k:], depth[:, :-k], depth[:, k:]
-            sel = (la > 0) & (lb > 0) & (la != lb)
-            a, b = la[sel].astype(np.int64), lb[sel].astype(np.int64)
-            diff = (db[sel] - da[sel]).astype(np.float64)  # > 0 where a is in front
-            lo = np.minimum(a, b)
-            keys.append(lo * base + np.maximum(a, b))
-            steps.append(np.where(a == lo, diff, -diff))  # > 0 where lo is in front
-    key, step = np.concatenate(keys), np.concatenate(steps)
-    if len(key) == 0:
-        return []
-    order = np.argsort(key, kind="stable")
-    key, step = key[order], step[order]
-    uniq, first, count = np.unique(key, return_index=True, return_counts=True)
-    out = []
-    for kk, f, cnt in zip(uniq, first, count):
-        if cnt < 3:
-            continue
-        st = step[f:f + cnt]
-        closest = float(np.percentile(np.abs(st), 10))
-        out.append((int(kk // base), int(kk % base), closest, float(np.median(st)) > 0))
     return out
 
 

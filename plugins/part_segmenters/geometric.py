@@ -13,7 +13,7 @@ import numpy as np
 
 from physgraph_core.geometry import normals_from_depth
 from physgraph_core.interfaces import PartSegmenter, PluginConfig
-from physgraph_core.segmentation import chromaticity, edge_pixels, segments
+from physgraph_core.segmentation import chromaticity, edge_pixels, merge_small, segments
 from physgraph_core.types import Frame
 
 
@@ -23,8 +23,9 @@ class GeometricPartConfig(PluginConfig):
     normal_edge_deg: float = 35.0  # crease angle between parts
     color_edge: float = 0.05  # chromaticity jump between parts
     dark_value: float = 0.1
-    min_area_fraction: float = 0.004  # of the object mask
+    min_area_fraction: float = 0.001  # of the object mask
     min_area_px: int = 20
+    merge_fragments: bool = False  # join small same-coloured fragments (thin handles)
 
 
 class GeometricPartSegmenter(PartSegmenter):
@@ -47,8 +48,9 @@ class GeometricPartSegmenter(PartSegmenter):
         crease = float(np.cos(np.deg2rad(c.normal_edge_deg)))
         boundary = edge_pixels(mask, depth, chroma, bright, c.depth_edge, c.color_edge, normals, crease)
         labels = segments(mask, boundary, depth, chroma, c.depth_edge, c.color_edge)
-        n = int(labels.max())
         min_area = max(c.min_area_px, c.min_area_fraction * mask.sum())
+        labels = merge_small(labels, depth, chroma, int(min_area), c.color_edge) if c.merge_fragments else labels
+        n = int(labels.max())
         parts = []
         for k, count in enumerate(np.bincount(labels.reshape(-1), minlength=n + 1)):
             if k == 0 or count < min_area:

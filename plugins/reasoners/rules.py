@@ -29,6 +29,8 @@ class RulesReasonerConfig(PluginConfig):
     handle_max_length: float = 0.4  # m
     side_offset: float = 0.2  # handle offset (fraction of width) that marks a door
     contact: float = 0.05  # m: gap under which two boxes touch
+    drawer_height_share: float = 0.4  # a drawer front is lower than this share of its object
+    max_front_share: float = 0.75  # a front covers less than this of its object face
 
 
 def load_knowledge_base() -> dict[str, Any]:
@@ -95,7 +97,7 @@ class RulesReasoner(Reasoner):
                 labels[p.index] = "handle"
             elif abs(p.normal @ up) > c.level_cos:
                 labels[p.index] = "top"
-            elif articulated and _is_panel(p):
+            elif articulated and _is_panel(p) and _face_share(p, view) < self.cfg.max_front_share:
                 labels[p.index] = "front"
             else:
                 labels[p.index] = "body"
@@ -117,7 +119,10 @@ class RulesReasoner(Reasoner):
         if handle is not None and abs(offset) > self.cfg.side_offset:
             hinge_side = -np.sign(offset)  # hinge on the edge away from the handle
             return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, h_axis, v_axis, hinge_side))
-        if w >= 1.2 * h or (handle is not None and w >= 0.8 * h):
+        up = view.up / np.linalg.norm(view.up)
+        object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
+        short = h < self.cfg.drawer_height_share * object_height  # drawers are short fronts
+        if short and (w >= 1.2 * h or handle is not None):
             return PartAnswer(part.index, "drawer", "prismatic")
         # a tall front with no telling handle: hinge on the side nearer the object's edge
         rel = (part.centroid - view.object_aabb.center) @ h_axis
@@ -165,10 +170,23 @@ def _is_panel(p: PartView) -> bool:
     return len(p.vertices_2d) <= 8
 
 
+def _face_share(p: PartView, view: ReasoningView) -> float:
+    """Part area over the area of the object's AABB face it looks out of.
+
+    A door or drawer front is a piece of a face; a patch as big as the whole face is the
+    object's side or back.
+    """
+    ext = np.maximum(view.object_aabb.extent, 1e-3)
+    face = float(np.prod(ext) / (np.abs(p.normal) @ ext))
+    return p.extent_2d[0] * p.extent_2d[1] / face
+
+
 def _handle_on(part: PartView, handles: list[PartView]) -> PartView | None:
-    """The handle whose centre lies within the part's 2D bounding box."""
+    """The handle standing in front of the part, its centre within the part's 2D box."""
     ys, xs = np.nonzero(part.mask)
     for hd in handles:
+        if (hd.centroid - part.centroid) @ part.normal < 0.003:
+            continue  # behind the front's plane: a glimpse through a gap, not a handle
         hy, hx = np.nonzero(hd.mask)
         cy, cx = hy.mean(), hx.mean()
         if xs.min() - 3 <= cx <= xs.max() + 3 and ys.min() - 3 <= cy <= ys.max() + 3:
