@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 class AssociationParams:
     lambda_geo: float = 0.3  # weight of the geometric term S_geo (paper's lambda)
     delta_s: float = 0.25  # similarity threshold below which a new object starts
+    box_margin: float = 0.01  # metres added around boxes for S_geo (flat patches)
     min_points: int = 30  # detections lifting to fewer valid points are dropped (counted)
     min_detections: int = 2  # objects seen fewer times are removed as noise
     merge_overlap: float = 0.7  # post-merge: AABB overlap ratio of the smaller object ...

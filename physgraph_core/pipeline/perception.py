@@ -145,7 +145,8 @@ class Perception:
         objs = [self._objects[i] for i in ids]
         mins = np.stack([o.aabb.min for o in objs])
         maxs = np.stack([o.aabb.max for o in objs])
-        iou = boxes_iou(box, mins, maxs)
+        m = self.assoc.box_margin  # a flat patch seen head-on has a zero-volume box
+        iou = boxes_iou(AABB(box.min - m, box.max + m), mins - m, maxs + m)
         overlapping = iou > 0
         if not overlapping.any():
             return None

@@ -147,7 +147,7 @@ class RulesReasoner(Reasoner):
         if overlap and abs(a_lo - b_hi) < self.cfg.contact:
             return "on", 0.9
         if overlap and abs(b_lo - a_hi) < self.cfg.contact:
-            return "under", 0.9
+            return "under", 0.85  # the same contact read as "on" from the other side wins
         inside = np.all(a.min >= b.min - self.cfg.contact) and np.all(a.max <= b.max + self.cfg.contact)
         if inside:
             return "in", 0.7

@@ -1,0 +1,21 @@
+"""Shared fixtures: a small rendered demo scene, made once per test session."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+os.environ.setdefault("PHYSGRAPH_DATA", str(REPO.parent / "shared" / "data"))
+
+
+@pytest.fixture(scope="session")
+def small_scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 6-frame 320x240 demo scene folder with ground truth."""
+    from physgraph_core.synth import build_demo_scene, write_scene
+
+    out = tmp_path_factory.mktemp("scenes") / "small"
+    write_scene(build_demo_scene(seed=0, n_frames=6, width=320, height=240), out, progress=False)
+    return out

@@ -1,0 +1,183 @@
+"""The method's own computations on hand-made inputs: association, key frames, joints,
+material field and mass, object relations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from physgraph_core.interfaces import Detector, Embedder
+from physgraph_core.pipeline.articulation import axis_angle, lift_joint, line_distance, most_consistent
+from physgraph_core.pipeline.material_field import propagate_hidden, voxel_field, voxel_grid
+from physgraph_core.pipeline.params import AssociationParams, KeyframeParams
+from physgraph_core.pipeline.perception import Perception
+from physgraph_core.pipeline.relations import object_edges
+from physgraph_core.registry import load_registry
+from physgraph_core.types import (
+    AABB, Detection, Frame, Gaussians, Intrinsics, Joint, ObjectNode, PartAnswer, PartView,
+)
+
+K = Intrinsics(40, 30, 40.0, 40.0, 19.5, 14.5)
+
+
+def _frame(index: int, depth: float = 2.0) -> Frame:
+    return Frame(index, np.full((30, 40, 3), 128, np.uint8), np.full((30, 40), depth, np.float32),
+                 K, np.eye(4))
+
+
+class _Boxes(Detector):
+    """Two fixed masks per frame; the second one grows with the frame index."""
+
+    def detect(self, frame: Frame) -> list[Detection]:
+        a = np.zeros((30, 40), bool)
+        a[5:15, 5:15] = True
+        b = np.zeros((30, 40), bool)
+        b[5:15 + frame.index, 25:35] = True
+        return [Detection(a, "left", 0.9, Detection.box_of(a)),
+                Detection(b, "right", 0.9, Detection.box_of(b))]
+
+
+class _Fixed(Embedder):
+    def __init__(self, vecs: list[np.ndarray]) -> None:
+        self.vecs = vecs
+
+    @property
+    def dim(self) -> int:
+        return 2
+
+    def embed(self, frame, detections):  # type: ignore[no-untyped-def]
+        return np.stack(self.vecs[: len(detections)]).astype(np.float32)
+
+
+def _perception(vecs: list[np.ndarray], **assoc: float) -> Perception:
+    gmap = load_registry().create("map", {"name": "gaussian", "stride": 1})
+    return Perception(_Boxes(), _Fixed(vecs), gmap, AssociationParams(**assoc), KeyframeParams(count=3))
+
+
+def test_association_merges_overlapping_and_keeps_separate_objects() -> None:
+    p = _perception([np.array([1.0, 0.0]), np.array([0.0, 1.0])])
+    for i in range(5):
+        p.add_frame(_frame(i))
+    objs = p.objects()
+    assert len(objs) == 2
+    assert all(o.n_detections == 5 for o in objs)
+    right = next(o for o in objs if o.label == "right")
+    # key frames: the 3 largest masks (the right mask grows with the frame index)
+    assert sorted(k.frame_index for k in right.keyframes) == [2, 3, 4]
+
+
+def test_score_below_delta_s_starts_a_new_object() -> None:
+    # same place, orthogonal features: S = lambda * IoU + 0 < delta_s when lambda * 1 < delta_s
+    p = _perception([np.array([1.0, 0.0])] * 2, lambda_geo=0.2, delta_s=0.25, min_detections=1)
+    p.add_frame(_frame(0))
+    p.embedder = _Fixed([np.array([0.0, 1.0])] * 2)
+    p.add_frame(_frame(0))
+    assert len(p._objects) == 4
+    p2 = _perception([np.array([1.0, 0.0])] * 2, lambda_geo=0.3, delta_s=0.25, min_detections=1)
+    p2.add_frame(_frame(0))
+    p2.embedder = _Fixed([np.array([0.0, 1.0])] * 2)
+    p2.add_frame(_frame(0))  # IoU = 1 -> S = 0.3 >= 0.25: merged
+    assert len(p2._objects) == 2
+
+
+def test_running_feature_mean_follows_detection_count() -> None:
+    p = _perception([np.array([1.0, 0.0]), np.array([0.0, 1.0])], min_detections=1)
+    p.add_frame(_frame(0))
+    p.embedder = _Fixed([np.array([0.6, 0.8]), np.array([0.0, 1.0])])
+    p.add_frame(_frame(0))
+    left = next(o for o in p._objects.values() if o.label == "left")
+    np.testing.assert_allclose(left.feature, [(1.0 + 0.6) / 2, 0.8 / 2], atol=1e-6)
+
+
+def _view() -> PartView:
+    verts = np.array([[0, 0], [10, 0], [10, 20], [0, 20]], float)
+    v3 = np.array([[0, 0, 0], [0.5, 0, 0], [0.5, 0, 1.0], [0, 0, 1.0]])
+    edges = np.roll(v3, -1, 0) - v3
+    edges /= np.linalg.norm(edges, axis=1, keepdims=True)
+    return PartView(0, np.ones((2, 2), bool), verts, v3, edges, np.array([0.25, 0, 0.5]),
+                    np.array([0, -1.0, 0]), (0.5, 1.0), np.zeros(3), 100)
+
+
+def test_lift_joint_from_vertices_normal_and_edges() -> None:
+    box = AABB(np.zeros(3), np.array([0.5, 0.4, 1.0]))
+    rev = lift_joint(_view(), PartAnswer(0, "door", "revolute", hinge=(0, 3)), box)
+    assert rev is not None and rev.type == "revolute"
+    np.testing.assert_allclose(rev.axis, [0, 0, 1]) and np.testing.assert_allclose(rev.origin, 0)
+    pri = lift_joint(_view(), PartAnswer(0, "drawer", "prismatic"), box)
+    assert pri is not None
+    np.testing.assert_allclose(pri.axis, [0, -1, 0])
+    assert pri.limits[1] == pytest.approx(0.8 * 0.4)
+    slide = lift_joint(_view(), PartAnswer(0, "window", "prismatic", slide_edge=0), box)
+    assert slide is not None
+    np.testing.assert_allclose(slide.axis, [1, 0, 0])
+    assert lift_joint(_view(), PartAnswer(0, "door", "revolute", hinge=(0, 9)), box) is None
+    assert lift_joint(_view(), PartAnswer(0, "door", "revolute", hinge=(1, 1)), box) is None
+
+
+def test_line_distance_and_axis_angle() -> None:
+    assert line_distance(np.zeros(3), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]),
+                         np.array([0, 1.0, 0])) == pytest.approx(1.0)
+    assert line_distance(np.zeros(3), np.array([0, 0, 1.0]), np.array([0, 2.0, 5]),
+                         np.array([0, 0, -1.0])) == pytest.approx(2.0)
+    assert np.degrees(axis_angle(np.array([0, 0, 1.0]), np.array([0, 0, -1.0]))) == pytest.approx(0, abs=1e-6)
+
+
+def test_most_consistent_rejects_the_outlier() -> None:
+    good = [Joint("revolute", np.array([0, 0, 1.0]), np.array([x, 0, 0]), (0, 1)) for x in (0, 0.01, 0.02)]
+    bad = Joint("revolute", np.array([1.0, 0, 0]), np.array([3.0, 0, 0]), (0, 1))
+    best = most_consistent([bad, *good])
+    assert best is not bad
+
+
+def _cube_gaussians(n_side: int = 12, size: float = 0.2) -> Gaussians:
+    """Gaussians filling a solid cube, so its mass is volume x density."""
+    ax = (np.arange(n_side) + 0.5) / n_side * size
+    pts = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
+    s = (size / n_side / 2) ** 2
+    n = len(pts)
+    return Gaussians(pts.astype(np.float32), np.tile(np.eye(3, dtype=np.float32) * s, (n, 1, 1)),
+                     np.ones(n, np.float32), np.zeros((n, 3), np.float32), np.ones((n, 1), np.float32))
+
+
+def test_voxel_field_mass_of_a_solid_cube() -> None:
+    g = _cube_gaussians()
+    box = AABB(np.zeros(3), np.full(3, 0.2))
+    centers, vol = voxel_grid(box, 64)
+    assert len(centers) == 64 and vol == pytest.approx(0.2 ** 3 / 64)
+    labels = np.zeros(len(g), np.int64)
+    labels[g.means[:, 0] > 0.1] = 1  # two materials, half the cube each
+    occ, lab, vol = voxel_field(g, labels, 2, box, 64)
+    assert len(occ) == 64
+    assert (lab == 1).sum() == 32
+    rho = np.array([1000.0, 3000.0])
+    assert vol * rho[lab].sum() == pytest.approx(0.2 ** 3 * 2000.0)
+
+
+def test_hidden_gaussians_take_the_most_similar_neighbour_material() -> None:
+    g = _cube_gaussians(4)
+    g.features = np.zeros((len(g), 2), np.float32)
+    g.features[:, 0] = 1.0
+    g.features[g.means[:, 2] > 0.1] = [0.0, 1.0]
+    labels = np.full(len(g), -1)
+    top = g.means[:, 2] > 0.1
+    seen = np.nonzero(g.means[:, 0] < 0.06)[0]
+    labels[seen] = np.where(top[seen], 1, 0)
+    out = propagate_hidden(g, labels, k=8, fallback=0)
+    assert (out >= 0).all()
+    assert (out[top] == 1).mean() > 0.9 and (out[~top] == 0).mean() > 0.9
+
+
+def _obj(oid: str, lo: list[float], hi: list[float]) -> ObjectNode:
+    return ObjectNode(oid, oid, AABB(np.array(lo, float), np.array(hi, float)), 1.0)
+
+
+def test_mst_edges_are_labelled_by_the_rule_reasoner() -> None:
+    reasoner = load_registry().create("reasoner", {"name": "rules"})
+    table = _obj("table", [0, 0, 0], [1, 1, 0.75])
+    mug = _obj("mug", [0.4, 0.4, 0.75], [0.5, 0.5, 0.85])
+    chair = _obj("chair", [2.0, 0, 0], [2.5, 0.5, 0.9])
+    edges = object_edges([table, mug, chair], reasoner, np.array([0, 0, 1.0]))
+    assert len(edges) == 2
+    rel = {(e.source, e.target): e.relation for e in edges}
+    assert rel.get(("mug", "table")) == "on"
+    assert any("chair" in k for k in rel)
