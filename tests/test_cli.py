@@ -1,0 +1,98 @@
+"""The command line as a user runs it: demo, run with overrides, multirun, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jsonschema
+import mujoco
+import pytest
+import yaml
+
+from physgraph_core.scene_io import load_schema
+
+BIN = Path(sys.executable).parent / "physgraph"
+
+
+def _run(*args: str, timeout: int = 240) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ)
+    return subprocess.run([str(BIN), *args], capture_output=True, text=True, timeout=timeout, env=env)
+
+
+@pytest.mark.slow
+def test_demo_end_to_end_finds_drawer_and_door(tmp_path: Path) -> None:
+    res = _run("demo", "--out", str(tmp_path), "progress=false")
+    assert res.returncode == 0, res.stderr[-2000:]
+    run = tmp_path / "run"
+    graph = json.loads((run / "scene_graph.json").read_text())
+    jsonschema.validate(graph, load_schema())
+    cabinet = next(o for o in graph["objects"] if o["label"] == "cabinet")
+    joints = {p["label"]: p["joint"]["type"] for p in cabinet["parts"] if p["joint"]}
+    assert joints.get("drawer") == "prismatic" and joints.get("door") == "revolute"
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["n_objects_matched"] == metrics["n_objects_gt"]
+    assert metrics["joint_type_accuracy"] == 1.0
+    assert (run / ".hydra" / "config.yaml").exists()
+    model = mujoco.MjModel.from_xml_path(str(run / "mujoco" / "scene.xml"))
+    assert model.njnt == 2
+    assert "outputs in" in res.stdout
+
+
+def test_run_with_overrides_writes_the_run_directory(small_scene: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    res = _run("run", f"dataset.path={small_scene}", f"hydra.run.dir={out}", "exporter=[json]",
+               "pipeline.association.delta_s=0.4", "progress=false")
+    assert res.returncode == 0, res.stderr[-2000:]
+    cfg = yaml.safe_load((out / ".hydra" / "config.yaml").read_text())
+    assert cfg["pipeline"]["association"]["delta_s"] == 0.4
+    assert list(cfg["exporter"]) == ["json"]
+    assert (out / "scene_graph.json").exists() and (out / "metrics.json").exists()
+    assert not (out / "mujoco").exists()
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["params"]["association"]["delta_s"] == 0.4
+
+
+def test_multirun_sweeps_a_parameter(small_scene: Path, tmp_path: Path) -> None:
+    res = _run("run", "-m", f"dataset.path={small_scene}", f"hydra.sweep.dir={tmp_path}",
+               "exporter=[json]", "pipeline.association.lambda_geo=0.1,0.5", "progress=false")
+    assert res.returncode == 0, res.stderr[-2000:]
+    for job in ("0", "1"):
+        assert (tmp_path / job / "scene_graph.json").exists()
+    lams = {yaml.safe_load((tmp_path / j / ".hydra" / "config.yaml").read_text())
+            ["pipeline"]["association"]["lambda_geo"] for j in ("0", "1")}
+    assert lams == {0.1, 0.5}
+
+
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [
+        ("detector=nope", "geometric"),  # Hydra lists the options that exist
+        ("pipeline.association.delta_s=abc", "delta_s"),
+        ("detector.scale=big", "detector.scale"),
+    ],
+)
+def test_bad_config_gives_one_clear_message(small_scene: Path, tmp_path: Path, override: str,
+                                            expected: str) -> None:
+    res = _run("run", f"dataset.path={small_scene}", f"hydra.run.dir={tmp_path}", override,
+               "progress=false")
+    assert res.returncode != 0
+    assert expected in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_missing_dataset_names_the_file(tmp_path: Path) -> None:
+    res = _run("run", f"dataset.path={tmp_path / 'nowhere'}", f"hydra.run.dir={tmp_path / 'r'}")
+    assert res.returncode != 0
+    assert "nowhere" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "r" / "scene_graph.json").exists()
+
+
+def test_plugins_lists_every_kind() -> None:
+    res = _run("plugins")
+    assert res.returncode == 0
+    for word in ("dataset", "detector", "embedder", "map", "part_segmenter", "reasoner", "exporter"):
+        assert word in res.stdout
