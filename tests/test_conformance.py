@@ -71,7 +71,8 @@ def write_replica(root: Path, n: int = 4) -> Path:
            "scale": REPLICA_SCALE}
     (root / "Replica" / "cam_params.json").write_text(json.dumps({"camera": cam}))
     for i, f in enumerate(frames):
-        assert cv2.imwrite(str(results / f"frame{i:06d}.jpg"), cv2.cvtColor(f.rgb, cv2.COLOR_RGB2BGR))
+        bgr = cv2.cvtColor(f.rgb, cv2.COLOR_RGB2BGR)
+        assert cv2.imwrite(str(results / f"frame{i:06d}.jpg"), bgr)
         depth = np.round(f.depth.astype(np.float64) * REPLICA_SCALE).astype(np.uint16)
         assert cv2.imwrite(str(results / f"depth{i:06d}.png"), depth)
     (scene / "traj.txt").write_text("".join(
@@ -180,7 +181,8 @@ class HalfMaskDetector(GTDetector):
 
 class LooseBoxDetector(GTDetector):
     def detect(self, frame):
-        return [dataclasses.replace(d, box=(0, 0, d.box[2], d.box[3])) for d in super().detect(frame)]
+        return [dataclasses.replace(d, box=(0, 0, d.box[2], d.box[3]))
+                for d in super().detect(frame)]
 
 
 class OverconfidentDetector(GTDetector):
@@ -518,7 +520,8 @@ def test_dataset_checks():
     bad = {
         "not a rigid camera-to-world transform": _scaled_pose,
         "not plausible metres": lambda f: dataclasses.replace(f, depth=f.depth * 1000),
-        "depth dtype is float64": lambda f: dataclasses.replace(f, depth=f.depth.astype(np.float64)),
+        "depth dtype is float64": lambda f: dataclasses.replace(
+            f, depth=f.depth.astype(np.float64)),
         r"rgb has shape \(72, 96\)": lambda f: dataclasses.replace(f, rgb=f.rgb[..., 0]),
         "index is 0, not 1": lambda f: dataclasses.replace(f, index=0),
         "depth has NaN": lambda f: dataclasses.replace(

@@ -155,4 +155,5 @@ def test_the_example_packages_own_tests_pass(plugin_env, work):
     proc = _run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rs"],
                 plugin_env, src)
     assert proc.returncode == 0, _output(proc)
-    assert "skipped" not in proc.stdout, f"the registry test must run once installed:\n{_output(proc)}"
+    assert "skipped" not in proc.stdout, \
+        f"the registry test must run once the package is installed:\n{_output(proc)}"

@@ -680,7 +680,8 @@ def check_exporter(exporter: Exporter, graph: SceneGraph | None = None,
     list of paths, at least one; each exists and lies under the run folder; nothing was
     written, changed or removed elsewhere in the sandbox (the export runs with the sandbox
     as working directory, so relative paths land there too), nor the run folder's own
-    file; the graph unmodified (its JSON form). Returns the paths.
+    file; the graph unmodified (its JSON form). Returns the paths. (Changing the working
+    directory is process-wide: do not run this check in threads.)
     """
     if tmp_dir is None:
         with tempfile.TemporaryDirectory(prefix="physgraph-check-") as tmp:
@@ -777,8 +778,8 @@ def _check_frame(frame: object, i: int, K: Intrinsics, where: str, max_depth: fl
     return frame
 
 
-def check_dataset(source: DataSource, *, max_frames: int = 3,
-                  max_depth: float = 100.0) -> list[Frame]:
+def check_dataset(source: DataSource, *, max_frames: int = 3, max_depth: float = 100.0,
+                  max_iterate: int = 100) -> list[Frame]:
     """Check a ``DataSource``: its intrinsics, length and a few frames.
 
     Asserts: ``intrinsics`` valid (positive size and focal lengths); ``len > 0``; frames
@@ -786,7 +787,8 @@ def check_dataset(source: DataSource, *, max_frames: int = 3,
     source's intrinsics, rgb uint8 (H, W, 3), depth float32 (H, W) finite metres >= 0
     with some valid pixels and a plausible median (<= ``max_depth``), a rigid pose
     (``geometry.check_rigid``), ground-truth id maps None or integer (H, W); iteration
-    yields ``len`` frames starting with frame 0; the same frame twice is the same data;
+    starts with frame 0 and, for sources of at most ``max_iterate`` frames, yields
+    ``len`` frames; the same frame twice is the same data;
     ``ground_truth()`` None or a ``SceneGraph``. Returns the frames checked.
     """
     name = _name(source)
@@ -807,8 +809,9 @@ def check_dataset(source: DataSource, *, max_frames: int = 3,
     it = iter(source)
     first = _call(next, f"iter({name})", it)
     _check_frame(first, 0, K, f"iter({name}) ->", max_depth)
-    count = 1 + sum(1 for _ in it)
-    _require(count == n, f"iter({name})", f"yielded {count} frames, len() says {n}")
+    if n <= max_iterate:
+        count = 1 + sum(1 for _ in it)
+        _require(count == n, f"iter({name})", f"yielded {count} frames, len() says {n}")
     gt = _call(source.ground_truth, f"{name}.ground_truth")
     _require(gt is None or isinstance(gt, SceneGraph), f"{name}.ground_truth",
              f"must return None or a SceneGraph, got {type(gt).__name__}")
