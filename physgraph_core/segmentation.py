@@ -51,10 +51,9 @@ def edge_pixels(mask: np.ndarray, depth: np.ndarray, chroma: np.ndarray, bright:
 
 
 def segments(mask: np.ndarray, boundary: np.ndarray, depth: np.ndarray, chroma: np.ndarray,
-             depth_edge: float, color_edge: float, reach: int = 2,
-             keep_thin: bool = False) -> np.ndarray:
+             depth_edge: float, color_edge: float, reach: int = 2) -> np.ndarray:
     """Label image: components of ``mask & ~boundary``; edge pixels join a neighbouring
-    component on the same surface, or else form components of their own."""
+    component on the same surface (else they stay unlabelled)."""
     labels, _ = ndimage.label(mask & ~boundary)
     dist, (iy, ix) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
     cand = mask & (labels == 0) & (dist <= reach)
@@ -63,9 +62,6 @@ def segments(mask: np.ndarray, boundary: np.ndarray, depth: np.ndarray, chroma: 
     same &= np.linalg.norm(chroma[cand] - chroma[ny, nx], axis=-1) <= color_edge
     yy, xx = np.nonzero(cand)
     labels[yy[same], xx[same]] = labels[ny[same], nx[same]]
-    if keep_thin:  # what is left is too thin to have an interior (a thin handle): its own
-        rest, _ = ndimage.label(mask & (labels == 0))
-        labels = np.where(rest > 0, rest + labels.max(), labels)
     return labels
 
 

@@ -266,6 +266,7 @@ class PartView:
     extent_2d: tuple[float, float]  # world width and height of the part in its plane (m)
     mean_color: np.ndarray  # (3,) in [0, 1]
     area_px: int
+    points: np.ndarray | None = None  # (N, 3) world points of the part (every 2nd pixel)
 
 
 @dataclass

@@ -11,7 +11,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..geometry import backproject
 from ..interfaces import PartSegmenter, Reasoner
 from ..types import Frame, Material, ObjectNode, PartEdge, PartNode
 from .articulation import (
@@ -56,7 +55,7 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
             ans = by_index.get(pv.index)
             if ans is None:
                 continue
-            pts = backproject(frame.depth, frame.intrinsics, frame.pose, pv.mask, 2)
+            pts = pv.points if pv.points is not None else np.zeros((0, 3))
             observations.append(PartObservation(pv, ans, lift_joint(pv, ans, obj.aabb), pts))
         views.append((frame, view))
     tracks = group_parts(observations)

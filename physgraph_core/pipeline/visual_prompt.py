@@ -76,7 +76,7 @@ def part_view(frame: Frame, mask: np.ndarray, index: int, up: np.ndarray,
     edges = np.where(norms > 1e-9, edges / np.maximum(norms, 1e-9), np.nan)
     colour = frame.rgb[mask].mean(axis=0) / 255.0
     return PartView(index, mask, verts2d, verts3d, edges, centroid, normal, (width, height),
-                    colour, int(mask.sum()))
+                    colour, int(mask.sum()), pts)
 
 
 def annotate(frame: Frame, parts: list[PartView]) -> np.ndarray:
