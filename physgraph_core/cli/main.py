@@ -8,12 +8,23 @@ from pathlib import Path
 
 from ..errors import PhysGraphError
 
-USAGE = """usage: physgraph {run,demo,plugins} ...
+USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval} ...
 
   run [OVERRIDES...] [-m]   compose conf/config.yaml with Hydra overrides and build a scene graph
   demo [--out DIR]          render the procedural demo scene and run the offline pipeline on it
   plugins                   list every installed plugin: kind, name, package, description
+  make-scene --seed N --out DIR   compose and render a benchmark scene with full ground truth
+  bench-data --suite {ci,full} --out DIR   write a fixed-seed benchmark suite of scenes
+  eval RUN_DIR --gt SCENE_DIR     score a run against ground truth (metrics.json + tables)
 """
+
+# Subcommands that live in their own module: name -> module under physgraph_core.cli whose
+# ``main(argv) -> int`` runs it (imported only when used, so ``physgraph plugins`` is fast).
+MODULE_COMMANDS = {
+    "make-scene": "scene_cmd",
+    "bench-data": "scene_cmd",
+    "eval": "eval_cmd",
+}
 
 
 def cmd_plugins(argv: list[str]) -> int:
@@ -65,6 +76,11 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_demo(rest)
         if cmd == "plugins":
             return cmd_plugins(rest)
+        if cmd in MODULE_COMMANDS:
+            import importlib
+
+            module = importlib.import_module(f"{__package__}.{MODULE_COMMANDS[cmd]}")
+            return int(module.main(cmd, rest))
     except PhysGraphError as exc:
         print(f"physgraph: error: {exc}", file=sys.stderr)
         return 2
