@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from physgraph_core.synth import build_demo_scene, load_materials, render_frame, write_scene
-from physgraph_core.synth import assets as synth_assets
+from physgraph_core.synth import materials as synth_materials
 from physgraph_core.synth import writer as synth_writer
 from physgraph_core.types import AABB
 
@@ -146,8 +146,8 @@ def test_masses_are_volume_times_density() -> None:
 
 def test_materials_read_from_csv_match_fallback(tmp_path: Path) -> None:
     from_csv = load_materials()
-    if not (synth_assets.data_dir() / "materials_freecad").is_dir():
-        pytest.skip(f"shared data folder {synth_assets.data_dir()} absent")
+    if not (synth_materials.data_dir() / "materials_freecad").is_dir():
+        pytest.skip(f"shared data folder {synth_materials.data_dir()} absent")
     fallback = load_materials(tmp_path)  # no CSV there: the embedded copy
     for name in ("wood", "steel", "plastic", "ceramic"):
         a, b = from_csv[name], fallback[name]

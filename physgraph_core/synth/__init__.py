@@ -7,7 +7,8 @@ pipeline then reconstructs, and scores the result against ``gt/scene_graph.json`
 
 from __future__ import annotations
 
-from .assets import AssetSpec, JointSpec, PartSpec, load_materials
+from .assets import AssetSpec, JointSpec, PartSpec
+from .materials import load_materials
 from .render import render_frame
 from .scene import CameraPath, SceneSpec, build_demo_scene, default_intrinsics, look_at
 from .writer import scene_graph_to_json, write_scene

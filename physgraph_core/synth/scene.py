@@ -16,16 +16,9 @@ import numpy as np
 import trimesh
 
 from ..types import AABB, Intrinsics, Joint, Material, ObjectEdge, ObjectNode, PartNode, SceneGraph
-from .assets import (
-    AssetSpec,
-    RGB,
-    box,
-    load_materials,
-    make_box,
-    make_cabinet,
-    make_mug,
-    make_table,
-)
+from .assets import RGB, AssetSpec, box
+from .furniture import make_box, make_cabinet, make_mug, make_table
+from .materials import load_materials
 
 BACK_WALL_Y = 1.2
 FLOOR_COLOR: RGB = (0.55, 0.53, 0.50)
