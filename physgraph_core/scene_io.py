@@ -96,12 +96,15 @@ def _material_to_dict(material: Material) -> dict[str, Any]:
 def _joint_to_dict(joint: Joint | None) -> dict[str, Any] | None:
     if joint is None:
         return None
-    return {
+    out: dict[str, Any] = {
         "type": joint.type,
         "axis": _floats(joint.axis),
         "origin": _floats(joint.origin),
         "limits": _floats(joint.limits),
     }
+    if joint.state is not None:
+        out["state"] = float(joint.state)
+    return out
 
 
 def _part_to_dict(part: PartNode) -> dict[str, Any]:
@@ -271,8 +274,9 @@ def _joint_from_dict(d: Mapping[str, Any] | None) -> Joint | None:
     if d is None:
         return None
     lo, hi = d["limits"]
+    state = d.get("state")
     return Joint(type=d["type"], axis=_vec(d["axis"]), origin=_vec(d["origin"]),
-                 limits=(float(lo), float(hi)))
+                 limits=(float(lo), float(hi)), state=None if state is None else float(state))
 
 
 def _part_from_dict(d: Mapping[str, Any]) -> PartNode:

@@ -177,6 +177,7 @@ class Joint:
     axis: np.ndarray  # unit vector, world frame
     origin: np.ndarray  # a point on the axis, world frame
     limits: tuple[float, float]  # radians (revolute) or metres (prismatic)
+    state: float | None = None  # joint value in the observed configuration, when known
 
 
 @dataclass

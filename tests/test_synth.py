@@ -160,10 +160,10 @@ def test_materials_read_from_csv_match_fallback(tmp_path: Path) -> None:
 def test_failed_write_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     real = synth_writer._write_frame
 
-    def failing(root: Path, index: int, spec, pose) -> None:  # type: ignore[no-untyped-def]
+    def failing(root: Path, index: int, *args) -> None:  # type: ignore[no-untyped-def]
         if index == 1:
             raise RuntimeError("injected failure")
-        real(root, index, spec, pose)
+        real(root, index, *args)
 
     monkeypatch.setattr(synth_writer, "_write_frame", failing)
     out = tmp_path / "scene"

@@ -10,8 +10,9 @@ from __future__ import annotations
 from .assets import AssetSpec, JointSpec, PartSpec
 from .materials import load_materials
 from .render import render_frame
-from .scene import CameraPath, SceneSpec, build_demo_scene, default_intrinsics, look_at
-from .writer import scene_graph_to_json, write_scene
+from .camera import CameraPath, look_at
+from .scene import SceneSpec, build_demo_scene, default_intrinsics
+from .writer import write_scene
 
 __all__ = [
     "AssetSpec",
@@ -24,6 +25,5 @@ __all__ = [
     "load_materials",
     "look_at",
     "render_frame",
-    "scene_graph_to_json",
     "write_scene",
 ]

@@ -15,12 +15,8 @@ import open3d as o3d
 
 from ..geometry import pixel_rays
 from ..types import Intrinsics
-from .scene import SceneGeometry, SceneSpec
+from .scene import Lighting, SceneGeometry, SceneSpec
 
-LIGHT_DIR = np.array([0.35, -0.55, 0.76])  # towards the key light (above, front-right)
-AMBIENT = 0.35
-KEY = 0.50
-HEADLIGHT = 0.20
 BACKGROUND = np.array([0.0, 0.0, 0.0])
 
 
@@ -33,6 +29,7 @@ class _Raycaster:
     part: np.ndarray  # (G+1,) uint16
     color: np.ndarray  # (G+1, 3) float32
     is_floor: np.ndarray  # (G+1,) bool
+    lighting: Lighting
 
 
 _CACHE: "weakref.WeakKeyDictionary[SceneGeometry, _Raycaster]" = weakref.WeakKeyDictionary()
@@ -63,6 +60,7 @@ def _build(geometry: SceneGeometry) -> _Raycaster:
         part=np.array([r[1] for r in rows], dtype=np.uint16),
         color=np.array([r[2] for r in rows], dtype=np.float32),
         is_floor=np.array([r[3] for r in rows], dtype=bool),
+        lighting=geometry.lighting,
     )
 
 
@@ -94,7 +92,9 @@ def _shade(rc: _Raycaster, gid: np.ndarray, normals: np.ndarray, rays: np.ndarra
     # Face normals towards the camera (two-sided shading).
     flip = np.sign(np.sum(normals * dirs, axis=-1, keepdims=True))
     n = -normals * np.where(flip == 0, 1.0, flip)
-    light = LIGHT_DIR / np.linalg.norm(LIGHT_DIR)
+    lit = rc.lighting
+    light = np.asarray(lit.direction, dtype=np.float64)
+    light = light / np.linalg.norm(light)
     key = np.clip(n @ light, 0.0, None)
     head = np.clip(np.sum(-dirs * n, axis=-1), 0.0, None)
     base = rc.color[gid]
@@ -103,7 +103,7 @@ def _shade(rc: _Raycaster, gid: np.ndarray, normals: np.ndarray, rays: np.ndarra
         pts = rays[..., :3][floor] + rays[..., 3:][floor] * t[floor][:, None]
         tiles = (np.floor(pts[:, 0] / 0.5) + np.floor(pts[:, 1] / 0.5)) % 2
         base[floor] *= (0.94 + 0.06 * tiles)[:, None]
-    rgb = base * (AMBIENT + KEY * key + HEADLIGHT * head)[..., None]
+    rgb = base * (lit.ambient + lit.key * key + lit.headlight * head)[..., None]
     return np.clip(rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
 

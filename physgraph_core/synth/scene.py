@@ -15,8 +15,19 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import trimesh
 
-from ..types import AABB, Intrinsics, Joint, Material, ObjectEdge, ObjectNode, PartNode, SceneGraph
+from ..types import (
+    AABB,
+    Intrinsics,
+    Joint,
+    Material,
+    ObjectEdge,
+    ObjectNode,
+    PartEdge,
+    PartNode,
+    SceneGraph,
+)
 from .assets import RGB, AssetSpec, box
+from .camera import CameraPath, Trajectory, look_at
 from .furniture import make_box, make_cabinet, make_mug, make_table
 from .materials import load_materials
 
@@ -32,54 +43,18 @@ def default_intrinsics(width: int = 640, height: int = 480) -> Intrinsics:
                       cy=height / 2 - 0.5)
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])
-            ) -> np.ndarray:
-    """Camera-to-world pose with OpenCV axes (x right, y down, z forward)."""
-    z = target - eye
-    z = z / np.linalg.norm(z)
-    x = np.cross(z, up)
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    pose = np.eye(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, y, z, eye
-    return pose
-
-
-@dataclass(frozen=True)
-class CameraPath:
-    """A smooth arc around ``target``; angle 0 looks from -y towards +y (at the cabinet)."""
-
-    target: tuple[float, float, float]
-    radius: float = 2.7
-    radius_amp: float = 0.25
-    height: float = 1.45
-    height_amp: float = 0.10
-    angle_start_deg: float = -55.0
-    angle_end_deg: float = 55.0
-
-    def pose(self, s: float) -> np.ndarray:
-        """Pose at path parameter s in [0, 1]."""
-        phi = math.radians(self.angle_start_deg + (self.angle_end_deg - self.angle_start_deg) * s)
-        r = self.radius + self.radius_amp * math.sin(math.pi * s)
-        tgt = np.asarray(self.target, dtype=np.float64)
-        eye = np.array([tgt[0] + r * math.sin(phi), tgt[1] - r * math.cos(phi),
-                        self.height + self.height_amp * math.sin(2 * math.pi * s)])
-        return look_at(eye, tgt)
-
-    def poses(self, n_frames: int) -> list[np.ndarray]:
-        """``n_frames`` evenly spaced poses along the arc (one frame: the arc's middle)."""
-        if n_frames <= 1:
-            return [self.pose(0.5)] * max(n_frames, 0)
-        return [self.pose(i / (n_frames - 1)) for i in range(n_frames)]
-
-
 @dataclass(eq=False)
 class PlacedObject:
-    """An asset placed in the world; ``part_ids[k]`` is the id of ``asset.parts[k]``."""
+    """An asset placed in the world; ``part_ids[k]`` is the id of ``asset.parts[k]``.
+
+    ``states`` holds joint values by part index (missing: 0 = closed); meshes, the AABB and
+    ground-truth joints are all taken in that configuration.
+    """
 
     id: int
     asset: AssetSpec
     transform: np.ndarray  # asset -> world, 4x4
+    states: dict[int, float] = field(default_factory=dict)
 
     @property
     def label(self) -> str:
@@ -89,13 +64,22 @@ class PlacedObject:
     def part_ids(self) -> list[int]:
         return [100 * self.id + k + 1 for k in range(len(self.asset.parts))]
 
+    def part_transforms(self) -> list[np.ndarray]:
+        """Asset-to-world transform of every part in the posed configuration."""
+        return [self.transform @ m for m in self.asset.part_motions(self.states)]
+
     def world_meshes(self) -> list[tuple[trimesh.Trimesh, RGB, int]]:
-        """(world mesh, colour, part id) for every mesh of every part."""
+        """(world mesh, colour, part id) for every mesh of every part (posed)."""
         out = []
-        for part, pid in zip(self.asset.parts, self.part_ids):
+        for part, pid, tf in zip(self.asset.parts, self.part_ids, self.part_transforms()):
             for mesh, color in zip(part.meshes, part.colors):
-                out.append((mesh.copy().apply_transform(self.transform), color, pid))
+                out.append((mesh.copy().apply_transform(tf), color, pid))
         return out
+
+    def world_joint(self, k: int) -> Joint:
+        """Part ``k``'s joint in the world frame, with its state, parents posed."""
+        j = self.asset.joint_in_pose(k, self.states).transformed(self.transform)
+        return Joint(j.type, j.axis, j.origin, j.limits, state=float(self.states.get(k, 0.0)))
 
     def aabb(self) -> AABB:
         pts = np.concatenate([m.vertices for m, _, _ in self.world_meshes()])
@@ -111,6 +95,16 @@ class StructureMesh:
     color: RGB
 
 
+@dataclass(frozen=True)
+class Lighting:
+    """Flat-shading light: a key light direction (towards the light) and three weights."""
+
+    direction: tuple[float, float, float] = (0.35, -0.55, 0.76)
+    ambient: float = 0.35
+    key: float = 0.50
+    headlight: float = 0.20
+
+
 @dataclass(eq=False)
 class SceneGeometry:
     """Everything static in the scene; shared by specs that differ only in the camera, so
@@ -120,6 +114,7 @@ class SceneGeometry:
     structure: list[StructureMesh]
     relations: list[tuple[int, int, str]]  # (source id, target id, relation)
     materials: dict[str, Material]
+    lighting: Lighting = field(default_factory=lambda: Lighting())
 
 
 @dataclass(eq=False)
@@ -128,7 +123,7 @@ class SceneSpec:
 
     seed: int
     geometry: SceneGeometry
-    camera: CameraPath
+    camera: Trajectory
     intrinsics: Intrinsics
     n_frames: int
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
@@ -161,23 +156,47 @@ class SceneSpec:
         raise KeyError(object_id)
 
     def ground_truth(self) -> SceneGraph:
-        """The ground-truth scene graph (joints in the world frame, closed state)."""
+        """The ground-truth scene graph: posed AABBs, world joints with their state, masses
+        (annotated or volume x density), materials, relations and part edges. Parts with
+        no mesh (kinematic helpers of URDF chains) are not listed."""
         mats = self.geometry.materials
         objects = []
         for obj in self.objects:
             parts = []
-            for part, pid in zip(obj.asset.parts, obj.part_ids):
-                joint = None
-                if part.joint is not None:
-                    j = part.joint.transformed(obj.transform)
-                    joint = Joint(j.type, j.axis, j.origin, j.limits)
+            for k, (part, pid) in enumerate(zip(obj.asset.parts, obj.part_ids)):
+                if not part.meshes:
+                    continue
+                joint = obj.world_joint(k) if part.joint is not None else None
                 parts.append(PartNode(id=str(pid), label=part.label, joint=joint,
                                       material=mats[part.material]))
+            part_edges = [PartEdge(str(s), str(t), d) for s, t, d in functional_edges(obj)]
             objects.append(ObjectNode(id=str(obj.id), label=obj.label, aabb=obj.aabb(),
-                                      mass_kg=obj.asset.mass(mats), parts=parts))
+                                      mass_kg=obj.asset.mass(mats), parts=parts,
+                                      part_edges=part_edges))
         edges = [ObjectEdge(str(s), str(t), rel) for s, t, rel in self.geometry.relations]
         return SceneGraph(objects=objects, edges=edges,
                           provenance={"generator": "physgraph_core.synth", "seed": self.seed})
+
+
+CONTROL_LABELS = ("handle", "knob", "button", "switch")
+
+
+def functional_edges(obj: PlacedObject) -> list[tuple[int, int, str]]:
+    """(source part id, target part id, description) of the functional part edges: a
+    handle opens the moving part it rides on; a knob or button controls its object (its
+    body, part 0) unless it rides on a moving part, which it then opens."""
+    out = []
+    parts, ids = obj.asset.parts, obj.part_ids
+    for k, part in enumerate(parts):
+        if part.label not in CONTROL_LABELS or not part.meshes:
+            continue
+        target = part.attached_to if part.attached_to is not None else 0
+        if target == k:
+            continue
+        verb = "opens" if parts[target].joint is not None else (
+            "controls" if part.label != "handle" else "attached to")
+        out.append((ids[k], ids[target], verb))
+    return out
 
 
 def _pose_z(x: float, y: float, z: float, yaw: float) -> np.ndarray:

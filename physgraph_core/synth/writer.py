@@ -1,5 +1,11 @@
 """Write a synthetic scene as a scene folder (the project's documented input format).
 
+Besides the frames, the folder gets the ground truth the metrics need: per-pixel object
+and part ids (``gt/instances``, ``gt/parts``), the graph (``gt/scene_graph.json``: posed
+AABBs, masses, materials, world joints with their state, relations, part edges), the
+visible surface points of every object and part (``gt/points.npz``, see
+``physgraph_core.point_sets``) and affordance queries (``gt/affordances.json``).
+
 The folder is written into a temporary sibling and renamed into place at the end, so a
 crash or an interrupt never leaves a half-written scene that a later run would trust.
 Output bytes depend only on the scene spec, so one seed always gives identical files.
@@ -15,42 +21,16 @@ import cv2
 import numpy as np
 
 from ..atomic import atomic_dir
-from ..types import SceneGraph
+from ..geometry import backproject
+from ..point_sets import PointSets, save_points
+from ..scene_io import graph_to_dict
+from .queries import affordance_queries
 from .render import render_frame
 from .scene import SceneSpec
 
 DEPTH_SCALE = 1000.0  # depth PNG value / DEPTH_SCALE = metres
-SCHEMA_VERSION = "1.0"
-
-
-def _r(x: float) -> float:
-    """Round for stable, readable JSON (micrometre / microgram level)."""
-    return round(float(x), 6)
-
-
-def _vec(v: np.ndarray) -> list[float]:
-    return [_r(x) for x in np.asarray(v, dtype=np.float64).tolist()]
-
-
-def scene_graph_to_json(graph: SceneGraph) -> dict[str, Any]:
-    """The output-contract dict of a scene graph (ids as strings, joints in world)."""
-    objects = []
-    for obj in graph.objects:
-        parts = []
-        for p in obj.parts:
-            joint = None if p.joint is None else {
-                "type": p.joint.type, "axis": _vec(p.joint.axis),
-                "origin": _vec(p.joint.origin), "limits": [_r(x) for x in p.joint.limits]}
-            m = p.material
-            parts.append({"id": p.id, "label": p.label, "joint": joint, "material": {
-                "name": m.name, "youngs_modulus_pa": _r(m.youngs_modulus_pa),
-                "poisson_ratio": _r(m.poisson_ratio), "density_kg_m3": _r(m.density_kg_m3)}})
-        objects.append({"id": obj.id, "label": obj.label,
-                        "aabb": {"min": _vec(obj.aabb.min), "max": _vec(obj.aabb.max)},
-                        "mass_kg": _r(obj.mass_kg), "parts": parts})
-    edges = [{"source": e.source, "target": e.target, "relation": e.relation}
-             for e in graph.edges]
-    return {"schema_version": SCHEMA_VERSION, "objects": objects, "edges": edges}
+GT_VOXEL_M = 0.01  # visible GT points are kept one per 1 cm voxel
+GT_PIXEL_STRIDE = 2  # every 2nd pixel row and column is back-projected for GT points
 
 
 def _scene_json(spec: SceneSpec) -> dict[str, Any]:
@@ -70,8 +50,59 @@ def _imwrite(path: Path, image: np.ndarray) -> None:
         raise OSError(f"could not write image {path}")
 
 
-def _write_frame(root: Path, index: int, spec: SceneSpec, pose: np.ndarray) -> None:
-    """Render frame ``index`` and write its rgb, depth and GT id images."""
+class VisiblePoints:
+    """Accumulates the ground-truth surface points seen in the frames, one per voxel.
+
+    The first point that falls in a voxel keeps it (frames in order, pixels row-major),
+    so the result is deterministic; ids come from the rendered part-id image.
+    """
+
+    def __init__(self, voxel: float = GT_VOXEL_M) -> None:
+        self.voxel = voxel
+        self._keys: list[np.ndarray] = []
+        self._pts: list[np.ndarray] = []
+        self._pids: list[np.ndarray] = []
+
+    def add(self, depth: np.ndarray, part: np.ndarray, spec: SceneSpec, pose: np.ndarray
+            ) -> None:
+        s = GT_PIXEL_STRIDE
+        mask = part > 0
+        pts = backproject(depth, spec.intrinsics, pose, mask=mask, stride=s)
+        valid = mask[::s, ::s] & (depth[::s, ::s] > 0)
+        pids = part[::s, ::s][valid].astype(np.int64)
+        keys = np.floor(pts / self.voxel).astype(np.int64)
+        self._keys.append(keys)
+        self._pts.append(pts.astype(np.float32))
+        self._pids.append(pids)
+        if len(self._keys) >= 16:
+            self._compact()
+
+    def _compact(self) -> None:
+        if not self._keys:
+            return
+        keys = np.concatenate(self._keys)
+        pts, pids = np.concatenate(self._pts), np.concatenate(self._pids)
+        _, first = np.unique(keys, axis=0, return_index=True)
+        first.sort()
+        self._keys, self._pts, self._pids = [keys[first]], [pts[first]], [pids[first]]
+
+    def point_sets(self) -> PointSets:
+        self._compact()
+        out = PointSets()
+        if not self._pts:
+            return out
+        pts, pids = self._pts[0], self._pids[0]
+        for pid in np.unique(pids):
+            out.parts[str(int(pid))] = pts[pids == pid]
+        oids = pids // 100
+        for oid in np.unique(oids):
+            out.objects[str(int(oid))] = pts[oids == oid]
+        return out
+
+
+def _write_frame(root: Path, index: int, spec: SceneSpec, pose: np.ndarray,
+                 visible: VisiblePoints) -> None:
+    """Render frame ``index``, write its rgb, depth and GT id images, collect GT points."""
     rgb, depth, inst, part = render_frame(spec, pose, spec.intrinsics)
     name = f"{index:06d}.png"
     depth_png = np.clip(np.round(depth * DEPTH_SCALE), 0, 65535).astype(np.uint16)
@@ -79,6 +110,7 @@ def _write_frame(root: Path, index: int, spec: SceneSpec, pose: np.ndarray) -> N
     _imwrite(root / "depth" / name, depth_png)
     _imwrite(root / "gt" / "instances" / name, inst)
     _imwrite(root / "gt" / "parts" / name, part)
+    visible.add(depth_png.astype(np.float32) / DEPTH_SCALE, part, spec, pose)
 
 
 def _poses_text(poses: list[np.ndarray]) -> str:
@@ -102,8 +134,12 @@ def write_scene(scene_spec: SceneSpec, out_dir: str | Path, n_frames: int | None
             (tmp / sub).mkdir(parents=True)
         _write_json(tmp / "scene.json", _scene_json(spec))
         (tmp / "poses.txt").write_text(_poses_text(spec.poses), encoding="utf-8")
-        _write_json(tmp / "gt" / "scene_graph.json", scene_graph_to_json(spec.ground_truth()))
-        _render_all(tmp, spec, progress)
+        _write_json(tmp / "gt" / "scene_graph.json", graph_to_dict(spec.ground_truth()))
+        _write_json(tmp / "gt" / "affordances.json",
+                    {"version": 1, "queries": affordance_queries(spec)})
+        visible = VisiblePoints()
+        _render_all(tmp, spec, progress, visible)
+        save_points(tmp / "gt" / "points.npz", visible.point_sets())
     return out
 
 
@@ -111,12 +147,12 @@ def _write_json(path: Path, obj: dict[str, Any]) -> None:
     path.write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
 
 
-def _render_all(root: Path, spec: SceneSpec, progress: bool) -> None:
+def _render_all(root: Path, spec: SceneSpec, progress: bool, visible: VisiblePoints) -> None:
     """Write every frame, with a rich progress bar when asked."""
     poses = spec.poses
     if not progress:
         for i, pose in enumerate(poses):
-            _write_frame(root, i, spec, pose)
+            _write_frame(root, i, spec, pose, visible)
         return
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
         TimeRemainingColumn
@@ -126,5 +162,5 @@ def _render_all(root: Path, spec: SceneSpec, progress: bool) -> None:
     with Progress(*columns, transient=True) as bar:
         task = bar.add_task("render", total=len(poses))
         for i, pose in enumerate(poses):
-            _write_frame(root, i, spec, pose)
+            _write_frame(root, i, spec, pose, visible)
             bar.advance(task)

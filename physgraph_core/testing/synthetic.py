@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import pixel_rays
+from ..synth.camera import look_at
 from ..types import (
     AABB,
     Detection,
@@ -89,20 +90,6 @@ def cabinet_aabb() -> AABB:
     lo = np.min([b.lo for b in _BOXES], axis=0).astype(np.float64)
     hi = np.max([b.hi for b in _BOXES], axis=0).astype(np.float64)
     return AABB(lo, hi)
-
-
-def look_at(eye: np.ndarray | list[float], target: np.ndarray | list[float],
-            up: np.ndarray | list[float] = (0.0, 0.0, 1.0)) -> np.ndarray:
-    """Camera-to-world pose (OpenCV axes: x right, y down, z forward) at ``eye``."""
-    eye = np.asarray(eye, dtype=np.float64)
-    z = np.asarray(target, dtype=np.float64) - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, np.asarray(up, dtype=np.float64))
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    pose = np.eye(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, y, z, eye
-    return pose
 
 
 def synthetic_intrinsics(width: int = 256, height: int = 192) -> Intrinsics:

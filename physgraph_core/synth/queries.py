@@ -1,0 +1,103 @@
+"""Affordance queries for a synthetic scene: task phrases with their target parts.
+
+Generated from the posed assets alone, so every scene gets them: "open the top drawer of
+the cabinet" -> the drawer's part id. Position words come from the part centres in the
+asset frame (front faces -y, so a viewer facing the front has +x on the right). A query
+is only made when its object label is unique in the scene, so the phrase has exactly one
+correct answer.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from .scene import PlacedObject, SceneSpec
+
+OPENABLE = {"door": "open", "drawer": "open", "lid": "open", "cap": "open"}
+GRASPABLE = ("handle",)
+TURNABLE = ("knob",)
+PORTABLE_MAX_KG = 5.0  # objects lighter than this get a "pick up" query
+_ORDINALS = ("top", "second", "third", "fourth", "fifth", "sixth")
+
+
+def _centres(obj: PlacedObject, indices: list[int]) -> np.ndarray:
+    """Zero-configuration centres of the parts' meshes in the asset frame."""
+    out = []
+    for k in indices:
+        pts = np.concatenate([m.vertices for m in obj.asset.parts[k].meshes])
+        out.append((pts.min(axis=0) + pts.max(axis=0)) / 2)
+    return np.array(out)
+
+
+def position_words(obj: PlacedObject, indices: list[int]) -> dict[int, str]:
+    """A word per part that tells same-label parts apart: top/second/.../bottom when they
+    are stacked, left/middle/right when side by side; "" for a single part."""
+    if len(indices) == 1:
+        return {indices[0]: ""}
+    c = _centres(obj, indices)
+    spread = c.max(axis=0) - c.min(axis=0)
+    if spread[2] >= spread[0]:  # stacked: rank from the top
+        order = list(np.argsort(-c[:, 2], kind="stable"))
+        words = list(_ORDINALS[: len(order)])
+        words[-1] = "bottom"
+        if len(order) > len(_ORDINALS):
+            return {}
+    else:
+        order = list(np.argsort(c[:, 0], kind="stable"))
+        if len(order) == 2:
+            words = ["left", "right"]
+        elif len(order) == 3:
+            words = ["left", "middle", "right"]
+        else:
+            return {}
+    return {indices[int(i)]: w for i, w in zip(order, words)}
+
+
+def _named(word: str, label: str) -> str:
+    return f"{word} {label}" if word else label
+
+
+def affordance_queries(spec: SceneSpec) -> list[dict[str, object]]:
+    """The scene's queries as ``gt/affordances.json`` entries (ids q0, q1, ...)."""
+    counts = Counter(o.label for o in spec.objects)
+    out: list[dict[str, object]] = []
+
+    def add(query: str, obj: PlacedObject, part_indices: list[int], action: str) -> None:
+        ids = [str(obj.part_ids[k]) for k in part_indices]
+        out.append({"id": f"q{len(out)}", "query": query, "object_id": str(obj.id),
+                    "part_ids": ids, "action": action})
+
+    mats = spec.geometry.materials
+    for obj in spec.objects:
+        if counts[obj.label] != 1:
+            continue
+        parts = obj.asset.parts
+        by_label: dict[str, list[int]] = {}
+        for k, p in enumerate(parts):
+            if p.meshes:
+                by_label.setdefault(p.label, []).append(k)
+        names: dict[int, str] = {}
+        for label, idx in sorted(by_label.items()):
+            for k, word in position_words(obj, idx).items():
+                names[k] = _named(word, label)
+        for k, p in enumerate(parts):
+            if k not in names:
+                continue
+            if p.label in OPENABLE and p.joint is not None:
+                add(f"{OPENABLE[p.label]} the {names[k]} of the {obj.label}", obj, [k],
+                    OPENABLE[p.label])
+            elif p.label in TURNABLE and p.joint is not None:
+                add(f"turn the {names[k]} of the {obj.label}", obj, [k], "turn")
+            elif p.label in GRASPABLE and p.attached_to is not None \
+                    and p.attached_to in names:
+                add(f"grasp the handle of the {names[p.attached_to]} of the {obj.label}",
+                    obj, [k], "grasp")
+        if obj.asset.mass(mats) <= PORTABLE_MAX_KG:
+            add(f"pick up the {obj.label}", obj, [k for k in range(len(parts))
+                                                  if parts[k].meshes], "pick up")
+    return out
+
+
+__all__ = ["affordance_queries", "position_words"]
