@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 import cv2
@@ -85,6 +86,28 @@ def replica_dir(tmp_path_factory) -> Path:
     return write_replica(tmp_path_factory.mktemp("replica"))
 
 
+@pytest.fixture(scope="module")
+def scannet_dir(tmp_path_factory) -> Path:
+    from test_datasets_real import make_scannet
+
+    return make_scannet(tmp_path_factory.mktemp("scannet"))
+
+
+@pytest.fixture(scope="module")
+def tum_dir(tmp_path_factory) -> Path:
+    from test_datasets_real import make_tum
+
+    return make_tum(tmp_path_factory.mktemp("tum"))[0]
+
+
+@pytest.fixture(scope="module")
+def redwood_dir() -> Path:
+    root = Path(os.environ["PHYSGRAPH_DATA"]) / "rgbd_open3d_testdata" / "rgbd"
+    if not root.is_dir():
+        pytest.skip(f"shared data folder {root} absent")
+    return root
+
+
 # --- every first-party plugin passes ------------------------------------------------------
 
 
@@ -97,7 +120,8 @@ def test_first_party_plugins_cover_every_kind():
 def test_first_party_plugin_conforms(kind, name, tmp_path, request):
     overrides = {}
     if kind == "dataset":
-        fixture = {"scene": "scene_dir", "replica": "replica_dir"}.get(name)
+        fixture = {"scene": "scene_dir", "replica": "replica_dir", "scannet": "scannet_dir",
+                   "tum": "tum_dir", "redwood": "redwood_dir"}.get(name)
         if fixture is None:
             pytest.fail(f"no test data for first-party dataset plugin {name!r}: add a folder")
         overrides["path"] = str(request.getfixturevalue(fixture))

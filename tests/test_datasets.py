@@ -197,7 +197,7 @@ def test_static_plane_from_two_poses_coincides_in_world(tmp_path):
 def test_registry_builds_both_readers(tmp_path):
     reg = Registry()
     datasets.physgraph_register(registry=reg)
-    assert reg.names("dataset") == ["replica", "scene"]
+    assert {"replica", "scene"} <= set(reg.names("dataset"))
     src = reg.create("dataset", {"name": "scene", "path": str(make_scene(tmp_path / "s")),
                                  "stride": 2})
     assert isinstance(src, SceneFolderSource) and len(src) == 2

@@ -29,7 +29,7 @@ import trimesh
 from ..errors import InputError
 from ..types import AABB
 from .assets import AssetSpec, PartSpec, box
-from .camera import Trajectory, orbit_path, walk_path
+from .camera import Trajectory, look_at, orbit_path, walk_path
 from .materials import load_materials
 from .scene import (
     Lighting,
@@ -72,7 +72,7 @@ class ComposeOptions:
     n_floor: tuple[int, int] = (1, 2)
     n_small: tuple[int, int] = (2, 5)
     half_open_probability: float = 0.4
-    min_visible_frames: int = 3  # objects seen in fewer sampled frames are dropped
+    min_visible_frames: int = 3  # objects seen in fewer of 24 sampled frames are dropped
 
 
 @dataclass
@@ -300,6 +300,7 @@ def compose_scene(seed: int, entries: list[AssetEntry], options: ComposeOptions 
 
     def add(entry: AssetEntry, asset: AssetSpec, tf: np.ndarray) -> PlacedObject:
         nonlocal next_id
+        asset = replace(asset, source=entry.name)
         obj = PlacedObject(next_id, asset, tf, joint_states(asset, rng,
                                                               options.half_open_probability))
         next_id += 1
@@ -352,11 +353,56 @@ def compose_scene(seed: int, entries: list[AssetEntry], options: ComposeOptions 
 
     lighting = _lighting(rng)
     geometry = SceneGeometry(objects, room.structure(rng), relations, load_materials(), lighting)
-    camera = _trajectory(objects, room, rng, options.trajectory, seed)
+    obstacles = tuple((*_footprint(o.asset, o.transform).tolist(), float(o.aabb().max[2]))
+                      for o in objects)
+    camera = ClearedPath(_trajectory(objects, room, rng, options.trajectory, seed), obstacles)
     spec = SceneSpec(seed=seed, geometry=geometry, camera=camera,
                      intrinsics=default_intrinsics(options.width, options.height),
                      n_frames=options.frames)
     return _drop_unseen(spec, options.min_visible_frames)
+
+
+@dataclass(frozen=True)
+class ClearedPath:
+    """A trajectory whose eyes keep ``margin`` m away (in xy) from every obstacle
+    footprint that reaches within ``headroom`` m below the eye, so a handheld camera
+    never films from inside or right against furniture. Eyes inside an inflated
+    footprint are pushed to its border, then the path is smoothed (circularly, as the
+    loops are closed) and the look directions are kept."""
+
+    base: Trajectory
+    obstacles: tuple[tuple[float, float, float, float, float], ...]  # lo_x, lo_y, hi_x, hi_y, top_z
+    margin: float = 0.6
+    headroom: float = 0.9
+
+    def poses(self, n_frames: int) -> list[np.ndarray]:
+        from scipy.ndimage import gaussian_filter1d
+
+        poses = self.base.poses(n_frames)
+        if not poses or not self.obstacles:
+            return poses
+        eyes = np.array([p[:3, 3] for p in poses])
+        fwd = np.array([p[:3, 2] for p in poses])
+        obs = np.asarray(self.obstacles, dtype=np.float64)
+        sigma = max(n_frames / 80.0, 0.5)
+        for _ in range(4):
+            for lo_x, lo_y, hi_x, hi_y, top in obs:
+                near = eyes[:, 2] - top < self.headroom
+                ex, ey = eyes[:, 0], eyes[:, 1]
+                inside = near & (ex > lo_x - self.margin) & (ex < hi_x + self.margin) & (
+                    ey > lo_y - self.margin) & (ey < hi_y + self.margin)
+                if not inside.any():
+                    continue
+                push = np.stack([lo_x - self.margin - ex, hi_x + self.margin - ex,
+                                 lo_y - self.margin - ey, hi_y + self.margin - ey], axis=1)
+                k = np.argmin(np.abs(push), axis=1)
+                dx = np.where(k == 0, push[:, 0], np.where(k == 1, push[:, 1], 0.0))
+                dy = np.where(k == 2, push[:, 2], np.where(k == 3, push[:, 3], 0.0))
+                eyes[inside, 0] += dx[inside]
+                eyes[inside, 1] += dy[inside]
+            if len(eyes) > 3:
+                eyes = gaussian_filter1d(eyes, sigma, axis=0, mode="wrap")
+        return [look_at(e, e + f) for e, f in zip(eyes, fwd)]
 
 
 def _lighting(rng: np.random.Generator) -> Lighting:
@@ -387,8 +433,10 @@ def visible_counts(spec: SceneSpec, samples: int = 24, min_pixels: int = 12) -> 
 def _drop_unseen(spec: SceneSpec, min_frames: int) -> SceneSpec:
     """The scene without objects seen in fewer than ``min_frames`` sampled frames (and
     without whatever stands on or in them)."""
-    counts = visible_counts(spec)
-    keep = {oid for oid, c in counts.items() if c >= min_frames}
+    samples = min(24, spec.n_frames)
+    counts = visible_counts(spec, samples)
+    need = min(min_frames, max(1, samples // 8))  # short clips: seen once is enough
+    keep = {oid for oid, c in counts.items() if c >= need}
     changed = True
     while changed:  # an object on a dropped support goes too
         changed = False

@@ -55,6 +55,28 @@ def position_words(obj: PlacedObject, indices: list[int]) -> dict[int, str]:
     return {indices[int(i)]: w for i, w in zip(order, words)}
 
 
+def _object_names(spec: SceneSpec, counts: Counter[str]) -> dict[int, str]:
+    """A phrase naming each object unambiguously: its label when unique, else "<label>
+    with the <item> on it" / "<label> on the <support>" through a relation whose other
+    end has a unique label. Objects with no such phrase get no queries."""
+    names = {o.id: o.label for o in spec.objects if counts[o.label] == 1}
+    labels = {o.id: o.label for o in spec.objects}
+    candidates: dict[int, list[str]] = {}
+    for s, t, rel in spec.geometry.relations:
+        if counts[labels[s]] == 1:
+            candidates.setdefault(t, []).append(f"{labels[t]} with the {labels[s]} {rel} it")
+        if counts[labels[t]] == 1:
+            candidates.setdefault(s, []).append(f"{labels[s]} {rel} the {labels[t]}")
+    used = Counter(c for cs in candidates.values() for c in set(cs))
+    for oid, cs in candidates.items():
+        if oid in names:
+            continue
+        unique = [c for c in cs if used[c] == 1]
+        if unique:
+            names[oid] = unique[0]
+    return names
+
+
 def _named(word: str, label: str) -> str:
     return f"{word} {label}" if word else label
 
@@ -63,6 +85,7 @@ def affordance_queries(spec: SceneSpec) -> list[dict[str, object]]:
     """The scene's queries as ``gt/affordances.json`` entries (ids q0, q1, ...)."""
     counts = Counter(o.label for o in spec.objects)
     out: list[dict[str, object]] = []
+    names = _object_names(spec, counts)
 
     def add(query: str, obj: PlacedObject, part_indices: list[int], action: str) -> None:
         ids = [str(obj.part_ids[k]) for k in part_indices]
@@ -71,31 +94,32 @@ def affordance_queries(spec: SceneSpec) -> list[dict[str, object]]:
 
     mats = spec.geometry.materials
     for obj in spec.objects:
-        if counts[obj.label] != 1:
+        if obj.id not in names:
             continue
+        obj_name = names[obj.id]
         parts = obj.asset.parts
         by_label: dict[str, list[int]] = {}
         for k, p in enumerate(parts):
             if p.meshes:
                 by_label.setdefault(p.label, []).append(k)
-        names: dict[int, str] = {}
+        pnames: dict[int, str] = {}
         for label, idx in sorted(by_label.items()):
             for k, word in position_words(obj, idx).items():
-                names[k] = _named(word, label)
+                pnames[k] = _named(word, label)
         for k, p in enumerate(parts):
-            if k not in names:
+            if k not in pnames:
                 continue
             if p.label in OPENABLE and p.joint is not None:
-                add(f"{OPENABLE[p.label]} the {names[k]} of the {obj.label}", obj, [k],
+                add(f"{OPENABLE[p.label]} the {pnames[k]} of the {obj_name}", obj, [k],
                     OPENABLE[p.label])
             elif p.label in TURNABLE and p.joint is not None:
-                add(f"turn the {names[k]} of the {obj.label}", obj, [k], "turn")
+                add(f"turn the {pnames[k]} of the {obj_name}", obj, [k], "turn")
             elif p.label in GRASPABLE and p.attached_to is not None \
-                    and p.attached_to in names:
-                add(f"grasp the handle of the {names[p.attached_to]} of the {obj.label}",
+                    and p.attached_to in pnames:
+                add(f"grasp the handle of the {pnames[p.attached_to]} of the {obj_name}",
                     obj, [k], "grasp")
         if obj.asset.mass(mats) <= PORTABLE_MAX_KG:
-            add(f"pick up the {obj.label}", obj, [k for k in range(len(parts))
+            add(f"pick up the {obj_name}", obj, [k for k in range(len(parts))
                                                   if parts[k].meshes], "pick up")
     return out
 

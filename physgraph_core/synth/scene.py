@@ -174,8 +174,10 @@ class SceneSpec:
                                       mass_kg=obj.asset.mass(mats), parts=parts,
                                       part_edges=part_edges))
         edges = [ObjectEdge(str(s), str(t), rel) for s, t, rel in self.geometry.relations]
+        sources = {str(o.id): o.asset.source for o in self.objects}
         return SceneGraph(objects=objects, edges=edges,
-                          provenance={"generator": "physgraph_core.synth", "seed": self.seed})
+                          provenance={"generator": "physgraph_core.synth", "seed": self.seed,
+                                      "asset_sources": sources})
 
 
 CONTROL_LABELS = ("handle", "knob", "button", "switch")

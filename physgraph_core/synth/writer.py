@@ -120,12 +120,13 @@ def _poses_text(poses: list[np.ndarray]) -> str:
 
 def write_scene(scene_spec: SceneSpec, out_dir: str | Path, n_frames: int | None = None,
                 width: int | None = None, height: int | None = None, progress: bool = True,
-                overwrite: bool = True) -> Path:
+                overwrite: bool = True, extra_json: dict[str, Any] | None = None) -> Path:
     """Render ``scene_spec`` into the scene folder ``out_dir`` atomically; returns the path.
 
     ``n_frames``/``width``/``height`` override the spec's camera (the trajectory is
     resampled, intrinsics rescaled). An existing folder is replaced only on success, and
-    only when ``overwrite``.
+    only when ``overwrite``. ``extra_json`` maps folder-relative paths to objects written
+    with the scene (the suites' ``gt/recipe.json``).
     """
     out = Path(out_dir)
     spec = scene_spec.with_camera(n_frames, width, height)
@@ -140,6 +141,8 @@ def write_scene(scene_spec: SceneSpec, out_dir: str | Path, n_frames: int | None
         visible = VisiblePoints()
         _render_all(tmp, spec, progress, visible)
         save_points(tmp / "gt" / "points.npz", visible.point_sets())
+        for rel, obj in (extra_json or {}).items():
+            _write_json(tmp / rel, obj)
     return out
 
 

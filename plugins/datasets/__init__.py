@@ -1,9 +1,11 @@
-"""First-party dataset readers: ``scene`` (PhysGraph scene folder) and ``replica``."""
+"""First-party dataset readers: ``scene`` (PhysGraph scene folder), ``replica``, ``scannet``,
+``tum`` and ``redwood``. MultiScan annotations load as ground truth via ``multiscan``."""
 
 from physgraph_core.hookspecs import hookimpl
 
 
 @hookimpl
 def physgraph_register(registry):
-    from . import replica, scene_folder
+    from . import redwood, replica, scannet, scene_folder, tum
     scene_folder.register(registry); replica.register(registry)
+    scannet.register(registry); tum.register(registry); redwood.register(registry)

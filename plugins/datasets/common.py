@@ -338,3 +338,126 @@ class PosedRGBDSource(DataSource):
         return Frame(index=index, rgb=rgb, depth=depth, intrinsics=K,
                      pose=self._poses[fid].copy(), source=str(p.rgb),
                      gt_instances=inst, gt_parts=parts)
+
+
+# --- helpers of the real-format readers (ScanNet, TUM, Redwood) ---------------------------
+
+
+def find_in_folder_or_parent(root: Path, name: str) -> Path | None:
+    """``root/name`` or ``root.parent/name``, whichever exists first, or None.
+
+    Datasets often keep one camera file for several sequences beside them (Replica's
+    ``cam_params.json``, Redwood's ``camera_primesense.json``).
+    """
+    for folder in (root, root.parent):
+        candidate = folder / name
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def read_text_rows(path: Path, what: str) -> list[tuple[int, list[str]]]:
+    """The non-blank, non-``#`` lines of a text file as ``(line number, fields)``.
+
+    Fields split on whitespace and commas; line numbers are 1-based so errors can name
+    them. InputError (naming ``what``) if the file is missing or unreadable.
+    """
+    if not path.is_file():
+        raise InputError(f"{what} is missing", path=path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {what}: {exc}", path=path) from None
+    rows: list[tuple[int, list[str]]] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if line and not line.startswith("#"):
+            rows.append((lineno, line.replace(",", " ").split()))
+    return rows
+
+
+def parse_numbers(fields: Sequence[str], path: Path, lineno: int,
+                  frame: int | None = None) -> list[float]:
+    """``fields`` as floats (``inf``/``nan`` allowed: callers decide); names the line."""
+    try:
+        return [float(x) for x in fields]
+    except ValueError:
+        raise InputError(f"line {lineno} is not all numbers: {' '.join(fields)[:80]!r}",
+                         path=path, frame=frame) from None
+
+
+def read_matrix(path: Path, shape: tuple[int, int] = (4, 4), what: str = "matrix file",
+                frame: int | None = None) -> np.ndarray:
+    """A matrix written as ``shape[0]`` text lines of ``shape[1]`` numbers (ScanNet style).
+
+    Non-finite entries are returned as they are (ScanNet marks lost tracking with
+    ``-inf``); a line of another count or a non-number names its line.
+    """
+    rows = read_text_rows(path, what)
+    n_rows, n_cols = shape
+    if len(rows) != n_rows:
+        raise InputError(f"{what} has {len(rows)} lines of numbers, expected {n_rows} "
+                         f"(a {n_rows}x{n_cols} matrix)", path=path, frame=frame)
+    values: list[list[float]] = []
+    for lineno, fields in rows:
+        if len(fields) != n_cols:
+            raise InputError(f"line {lineno} has {len(fields)} numbers, expected {n_cols}",
+                             path=path, frame=frame)
+        values.append(parse_numbers(fields, path, lineno, frame))
+    return np.asarray(values, dtype=np.float64)
+
+
+def read_rgb_resized(path: Path, frame: int, intrinsics: Intrinsics) -> np.ndarray:
+    """An 8-bit colour image as RGB uint8, resized to the intrinsics' size when it differs.
+
+    For datasets whose colour camera has another resolution than the depth camera whose
+    intrinsics the frame uses (ScanNet: 1296x968 colour, 640x480 depth).
+    """
+    img = _decode(path, frame, "rgb")
+    if img.dtype != np.uint8:
+        raise InputError(f"rgb image must be 8-bit, got dtype {img.dtype}", path=path,
+                         frame=frame)
+    if img.ndim != 3 or img.shape[2] not in (3, 4):
+        ch = 1 if img.ndim == 2 else img.shape[2]
+        raise InputError(f"rgb image must have 3 channels, got {ch}", path=path, frame=frame)
+    size = (intrinsics.width, intrinsics.height)
+    if (img.shape[1], img.shape[0]) != size:
+        shrink = img.shape[1] > size[0]
+        img = cv2.resize(img, size, interpolation=cv2.INTER_AREA if shrink
+                         else cv2.INTER_LINEAR)
+    code = cv2.COLOR_BGR2RGB if img.shape[2] == 3 else cv2.COLOR_BGRA2RGB
+    return cv2.cvtColor(img, code)
+
+
+def check_positive_number(value: object, key: str) -> float:
+    """A config value that must be a finite number > 0 (ConfigError naming ``key``)."""
+    if not _is_number(value) or not math.isfinite(float(value)) or float(value) <= 0:
+        raise ConfigError(f"{key} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+INTRINSIC_KEYS = ("width", "height", "fx", "fy", "cx", "cy")
+
+
+def override_intrinsics(base: Intrinsics, cfg: object, prefix: str = "dataset") -> Intrinsics:
+    """``base`` with each config field ``width ... cy`` that is set (not None) replacing it.
+
+    Lets every reader take ``dataset.fx=...`` the same way; ConfigError names the key.
+    """
+    vals: dict[str, Any] = {k: getattr(base, k) for k in INTRINSIC_KEYS}
+    for key in INTRINSIC_KEYS:
+        value = getattr(cfg, key, None)
+        if value is None:
+            continue
+        positive = key in ("width", "height", "fx", "fy")
+        integer = key in ("width", "height")
+        if (not _is_number(value) or not math.isfinite(float(value))
+                or (positive and value <= 0)
+                or (integer and not float(value).is_integer())):
+            kind = "positive integer" if integer else ("positive number" if positive
+                                                        else "finite number")
+            raise ConfigError(f"{prefix}.{key} must be a {kind}, got {value!r}")
+        vals[key] = value
+    return Intrinsics(width=int(vals["width"]), height=int(vals["height"]),
+                      fx=float(vals["fx"]), fy=float(vals["fy"]),
+                      cx=float(vals["cx"]), cy=float(vals["cy"]))

@@ -1,0 +1,96 @@
+"""What the scene composer can place: procedural furniture and asset files (URDF, MJCF).
+
+Asset files are loaded once per process (``functools.lru_cache``) and normalised to the
+project's asset frame by their loaders; a file asset goes against a wall when it is taller
+than ``SMALL_MAX_HEIGHT``, else on a surface. Entry names are file stems (the folder name
+for PartNet-Mobility's generic ``mobility.urdf``), so a suite can require "fridge".
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .assets import AssetSpec
+from .compose import AssetEntry
+
+SMALL_MAX_HEIGHT = 0.5  # m
+URDF_SUFFIXES = (".urdf",)
+MJCF_SUFFIXES = (".xml", ".mjcf")
+
+
+def procedural_entries() -> list[AssetEntry]:
+    """One entry per category of the procedural furniture catalogue."""
+    from . import furniture
+
+    return [AssetEntry(name=name, build=builder, placement=furniture.placement(name),
+                       interiors=furniture.interiors)
+            for name, builder in furniture.PROCEDURAL_ASSETS.items()]
+
+
+def expand_asset_paths(paths: Sequence[Path]) -> list[Path]:
+    """Files as given; folders searched recursively for URDF and MJCF files (sorted)."""
+    out: list[Path] = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            found = sorted(q for q in p.rglob("*") if q.suffix.lower() in
+                           URDF_SUFFIXES + MJCF_SUFFIXES)
+            if not found:
+                raise InputError("no URDF or MJCF files in the asset folder", path=p)
+            out.extend(found)
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise InputError("asset file not found", path=p)
+    return out
+
+
+def entry_name(path: Path) -> str:
+    return path.parent.name if path.stem == "mobility" else path.stem
+
+
+@functools.lru_cache(maxsize=64)
+def _load(path: str) -> AssetSpec:
+    p = Path(path)
+    if p.suffix.lower() in URDF_SUFFIXES:
+        from .urdf_asset import load_urdf_asset
+
+        return load_urdf_asset(p)
+    if p.suffix.lower() in MJCF_SUFFIXES:
+        from .mjcf_asset import load_mjcf_asset
+
+        return load_mjcf_asset(p)
+    raise InputError(f"unknown asset format {p.suffix!r}: expected .urdf or an MJCF .xml",
+                     path=p)
+
+
+def file_entry(path: Path) -> AssetEntry:
+    """An entry for one asset file (loaded now, so a bad file fails before rendering)."""
+    asset = _load(str(Path(path).resolve()))
+    lo, hi = asset.bounds()
+    placement = "wall" if hi[2] - lo[2] > SMALL_MAX_HEIGHT else "surface"
+
+    def build(rng: np.random.Generator, _asset: AssetSpec = asset) -> AssetSpec:
+        return _asset
+
+    return AssetEntry(name=entry_name(Path(path)), build=build, placement=placement)
+
+
+def asset_entries(paths: Sequence[Path], procedural: bool = True
+                  ) -> tuple[list[AssetEntry], list[str]]:
+    """(entries, names of the file entries): procedural ones plus one per asset file."""
+    files = [file_entry(p) for p in expand_asset_paths(paths)]
+    entries = (procedural_entries() if procedural else []) + files
+    if not entries:
+        raise InputError("no assets to compose a scene from: give --assets or allow "
+                         "procedural furniture")
+    return entries, [e.name for e in files]
+
+
+__all__ = ["asset_entries", "entry_name", "expand_asset_paths", "file_entry",
+           "procedural_entries"]

@@ -1,0 +1,150 @@
+"""Fixed-seed benchmark suites (``physgraph bench-data``) and single-scene recipes.
+
+A recipe names everything a scene depends on (seed, frames, size, trajectory, required
+assets); it is written to ``gt/recipe.json`` inside the scene, and a suite folder gets a
+``suite.json`` manifest. Writing a suite resumes: a scene folder whose recipe equals the
+wanted one is kept (scene folders appear atomically, so an existing one is complete).
+Asset paths are stored relative to the shared data folder (``$PHYSGRAPH_DATA``) so a
+suite means the same thing on every machine; where that folder is absent the file assets
+are left out and the manifest says so.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..atomic import write_json
+from .compose import AssetEntry, ComposeOptions, compose_scene
+from .materials import data_dir
+from .writer import write_scene
+
+GENERATOR_VERSION = 1
+DATA_PREFIX = "$PHYSGRAPH_DATA/"
+
+
+@dataclass(frozen=True)
+class SceneRecipe:
+    """Everything that determines one benchmark scene."""
+
+    name: str
+    seed: int
+    frames: int = 300
+    width: int = 640
+    height: int = 480
+    trajectory: str = "auto"
+    required: tuple[str, ...] = ()  # entry names that must appear
+    assets: tuple[str, ...] = ()  # asset files (DATA_PREFIX-relative or absolute)
+    procedural: bool = True
+    generator_version: int = GENERATOR_VERSION
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["required"], d["assets"] = list(self.required), list(self.assets)
+        return d
+
+    def options(self) -> ComposeOptions:
+        return ComposeOptions(frames=self.frames, width=self.width, height=self.height,
+                              trajectory=self.trajectory)
+
+
+def resolve_asset(path: str) -> Path:
+    return data_dir() / path[len(DATA_PREFIX):] if path.startswith(DATA_PREFIX) else Path(path)
+
+
+def write_recipe(recipe: SceneRecipe, entries: list[AssetEntry], out: Path,
+                 progress: bool = True) -> Path:
+    """Compose and render ``recipe`` into the scene folder ``out`` (atomically)."""
+    spec = compose_scene(recipe.seed, entries, recipe.options(), recipe.required)
+    return write_scene(spec, out, progress=progress,
+                       extra_json={"gt/recipe.json": recipe.to_json()})
+
+
+# Every file asset of the shared data folder, for the full suite.
+FILE_ASSETS: tuple[str, ...] = tuple(DATA_PREFIX + p for p in (
+    "habitat_articulated/fridge/fridge.urdf",
+    "habitat_articulated/kitchen_counter/kitchen_counter.urdf",
+    "habitat_articulated/cabinet/cabinet.urdf",
+    "habitat_articulated/doors/door1.urdf",
+    "habitat_articulated/doors/door2.urdf",
+    "habitat_articulated/doors/door3.urdf",
+    "habitat_articulated/doors/doubledoor.urdf",
+    "partnet_mobility_3763/mobility.urdf",
+))
+
+
+def _ci() -> list[SceneRecipe]:
+    small = dict(frames=10, width=320, height=240)
+    return [
+        SceneRecipe("ci_000", seed=1000, trajectory="orbit", **small),
+        SceneRecipe("ci_001", seed=1001, trajectory="walk",
+                    assets=(FILE_ASSETS[1],), **small),
+        SceneRecipe("ci_002", seed=1002, trajectory="walk",
+                    assets=(FILE_ASSETS[0], FILE_ASSETS[7]), **small),
+    ]
+
+
+def _full() -> list[SceneRecipe]:
+    from .furniture import PROCEDURAL_ASSETS
+
+    cats = sorted(PROCEDURAL_ASSETS)
+    out = []
+    for i in range(20):
+        out.append(SceneRecipe(f"full_{i:03d}", seed=2000 + i,
+                               trajectory="orbit" if i % 2 == 0 else "walk",
+                               assets=(FILE_ASSETS[i % len(FILE_ASSETS)],),
+                               required=(cats[i % len(cats)],)))
+    return out
+
+
+SUITES = {"ci": _ci, "full": _full}
+
+
+def suite_recipes(name: str) -> list[SceneRecipe]:
+    if name not in SUITES:
+        raise KeyError(f"unknown suite {name!r}; known: {sorted(SUITES)}")
+    return SUITES[name]()
+
+
+def _available(recipe: SceneRecipe) -> SceneRecipe:
+    """The recipe without the file assets this machine lacks."""
+    assets = tuple(a for a in recipe.assets if resolve_asset(a).is_file())
+    return recipe if assets == recipe.assets else SceneRecipe(
+        **{**asdict(recipe), "assets": assets, "required": recipe.required})
+
+
+def recipe_entries(recipe: SceneRecipe) -> tuple[list[AssetEntry], SceneRecipe]:
+    """The composer entries of a recipe, and the recipe with its file entries required."""
+    from .catalog import asset_entries
+
+    entries, names = asset_entries([resolve_asset(a) for a in recipe.assets],
+                                   procedural=recipe.procedural)
+    required = tuple(dict.fromkeys((*recipe.required, *names)))
+    return entries, SceneRecipe(**{**asdict(recipe), "required": required})
+
+
+def write_suite(name: str, out: Path, progress: bool = True) -> dict[str, Any]:
+    """Write (or resume) suite ``name`` under ``out``; returns the manifest."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenes = []
+    for recipe in suite_recipes(name):
+        recipe = _available(recipe)
+        entries, full = recipe_entries(recipe)
+        folder = out / recipe.name
+        done = folder / "gt" / "recipe.json"
+        if not (done.is_file() and json.loads(done.read_text()) == full.to_json()):
+            if progress:
+                print(f"[{name}] {recipe.name}: seed {recipe.seed}, {recipe.frames} frames")
+            write_recipe(full, entries, folder, progress=progress)
+        scenes.append(full.to_json())
+    manifest = {"suite": name, "generator_version": GENERATOR_VERSION,
+                "data_dir_present": data_dir().is_dir(), "scenes": scenes}
+    write_json(out / "suite.json", manifest)
+    return manifest
+
+
+__all__ = ["FILE_ASSETS", "SUITES", "SceneRecipe", "suite_recipes", "write_recipe",
+           "write_suite"]

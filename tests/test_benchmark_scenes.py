@@ -1,0 +1,192 @@
+"""Benchmark scenes: composition, rendering with ground truth, suites (issue 3)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from physgraph_core.cli.main import main as cli
+from physgraph_core.errors import InputError
+from physgraph_core.geometry import backproject
+from physgraph_core.point_sets import load_points
+from physgraph_core.scene_io import load_graph
+from physgraph_core.synth import furniture
+from physgraph_core.synth.compose import AssetEntry, ComposeOptions, compose_scene
+from physgraph_core.synth.render import render_frame
+from physgraph_core.synth.writer import write_scene
+
+SMALL = ComposeOptions(frames=8, width=240, height=180)
+
+
+def _entries() -> list[AssetEntry]:
+    return [AssetEntry("cabinet", furniture.make_cabinet, "wall"),
+            AssetEntry("table", furniture.make_table, "floor"),
+            AssetEntry("mug", furniture.make_mug, "surface"),
+            AssetEntry("box", furniture.make_box, "surface")]
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return compose_scene(7, _entries(), ComposeOptions(frames=8, width=240, height=180,
+                                                       half_open_probability=1.0))
+
+
+def _raycaster(meshes) -> o3d.t.geometry.RaycastingScene:
+    scene = o3d.t.geometry.RaycastingScene()
+    for m in meshes:
+        t = o3d.t.geometry.TriangleMesh()
+        t.vertex.positions = o3d.core.Tensor(np.asarray(m.vertices, np.float32))
+        t.triangle.indices = o3d.core.Tensor(np.asarray(m.faces, np.int32))
+        scene.add_triangles(t)
+    return scene
+
+
+def test_depth_backprojects_onto_each_parts_mesh(spec) -> None:
+    """Pixels labelled part p back-project onto part p's posed mesh (sub-millimetre
+    median), and onto the wrong part they do not: the ids and depth agree."""
+    meshes: dict[int, list] = {}
+    for obj in spec.objects:
+        for mesh, _, pid in obj.world_meshes():
+            meshes.setdefault(pid, []).append(mesh)
+    checked = 0
+    for pose in spec.poses[::3]:
+        _, depth, _, part = render_frame(spec, pose)
+        for pid in np.unique(part[part > 0])[:6]:
+            mask = part == pid
+            if mask.sum() < 30:
+                continue
+            pts = backproject(depth, spec.intrinsics, pose, mask=mask).astype(np.float32)
+            d = _raycaster(meshes[int(pid)]).compute_distance(o3d.core.Tensor(pts)).numpy()
+            assert np.median(d) < 0.005, f"part {pid}: median {np.median(d):.4f} m"
+            assert np.median(d) < 0.001
+            other = next(p for p in meshes if p // 100 != pid // 100)
+            far = _raycaster(meshes[other]).compute_distance(o3d.core.Tensor(pts)).numpy()
+            assert np.median(far) > 0.05
+            checked += 1
+    assert checked >= 5
+
+
+def test_gt_joints_equal_asset_joints_after_placement(spec) -> None:
+    gt = spec.ground_truth()
+    n = 0
+    for obj in spec.objects:
+        node = gt.object(str(obj.id))
+        by_id = {p.id: p for p in node.parts}
+        for k in obj.asset.articulated():
+            raw = obj.asset.parts[k].joint
+            parent = obj.asset.parts[k].attached_to
+            tf = obj.transform if parent is None else (
+                obj.transform @ obj.asset.part_motions(obj.states)[parent])
+            axis = tf[:3, :3] @ raw.axis
+            origin = tf[:3, :3] @ raw.origin + tf[:3, 3]
+            j = by_id[str(obj.part_ids[k])].joint
+            assert j is not None and j.type == raw.type
+            assert np.allclose(j.axis, axis / np.linalg.norm(axis), atol=1e-9)
+            assert np.allclose(j.origin, origin, atol=1e-9)
+            assert j.limits == raw.limits and j.state == obj.states.get(k, 0.0)
+            n += 1
+    assert n >= 2
+
+
+def test_half_open_parts_are_rendered_open(spec) -> None:
+    """A half-open drawer's posed mesh is displaced along its world axis by its state."""
+    for obj in spec.objects:
+        for k in obj.asset.articulated():
+            part = obj.asset.parts[k]
+            if part.label != "drawer":
+                continue
+            state = obj.states[k]
+            assert state > 0
+            closed = np.concatenate([m.vertices for m in part.meshes]).mean(axis=0)
+            closed_w = obj.transform[:3, :3] @ closed + obj.transform[:3, 3]
+            posed = np.concatenate([m.vertices for m, _, pid in obj.world_meshes()
+                                    if pid == obj.part_ids[k]]).mean(axis=0)
+            axis = obj.world_joint(k).axis
+            assert np.allclose(posed - closed_w, axis * state, atol=1e-9)
+            return
+    pytest.fail("no drawer in the composed scene")
+
+
+def test_small_objects_rest_on_their_support(spec) -> None:
+    gt = spec.ground_truth()
+    assert gt.edges, "the composer placed nothing on anything"
+    for e in gt.edges:
+        top = spec.object(int(e.source))
+        support = spec.object(int(e.target))
+        bottom = top.aabb().min[2]
+        centre = top.aabb().center
+        scene = _raycaster([m for m, _, _ in support.world_meshes()])
+        ray = np.array([[centre[0], centre[1], bottom + 0.02, 0, 0, -1]], np.float32)
+        t = scene.cast_rays(o3d.core.Tensor(ray))["t_hit"].numpy()[0]
+        assert e.relation in ("on", "in")
+        assert abs((bottom + 0.02 - t) - bottom) < 0.002
+
+
+def test_same_seed_same_bytes_and_other_seed_differs(tmp_path: Path) -> None:
+    def digest(folder: Path) -> str:
+        h = hashlib.sha256()
+        for f in sorted(folder.rglob("*")):
+            if f.is_file():
+                h.update(str(f.relative_to(folder)).encode())
+                h.update(f.read_bytes())
+        return h.hexdigest()
+
+    a = write_scene(compose_scene(3, _entries(), SMALL), tmp_path / "a", progress=False)
+    b = write_scene(compose_scene(3, _entries(), SMALL), tmp_path / "b", progress=False)
+    c = write_scene(compose_scene(4, _entries(), SMALL), tmp_path / "c", progress=False)
+    assert digest(a) == digest(b)
+    assert digest(a) != digest(c)
+
+
+def test_gt_files_agree_with_each_other(tmp_path: Path) -> None:
+    out = write_scene(compose_scene(5, _entries(), SMALL), tmp_path / "s", progress=False)
+    gt = load_graph(out / "gt" / "scene_graph.json")
+    pts = load_points(out / "gt" / "points.npz")
+    part_ids = {p.id for o in gt.objects for p in o.parts}
+    assert set(pts.objects) == {o.id for o in gt.objects}  # every object is seen
+    assert set(pts.parts) <= part_ids
+    for o in gt.objects:  # visible points lie inside the object's AABB
+        assert o.aabb.contains(pts.objects[o.id], margin=0.01).all()
+    queries = json.loads((out / "gt" / "affordances.json").read_text())["queries"]
+    assert queries and all(set(q["part_ids"]) <= part_ids for q in queries)
+    assert any(q["query"].startswith("open the") for q in queries)
+
+
+def test_unknown_required_asset_is_named() -> None:
+    with pytest.raises(InputError, match="sofa"):
+        compose_scene(0, _entries(), SMALL, required=["sofa"])
+
+
+def test_bench_data_ci_suite_writes_and_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "ci"
+    assert cli(["bench-data", "--suite", "ci", "--out", str(out)]) == 0
+    manifest = json.loads((out / "suite.json").read_text())
+    assert len(manifest["scenes"]) == 3
+    from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
+
+    stamps = {}
+    for scene in manifest["scenes"]:
+        folder = out / scene["name"]
+        src = SceneFolderSource(SceneFolderConfig(path=str(folder)))
+        assert len(src) == scene["frames"] and src.ground_truth() is not None
+        stamps[scene["name"]] = (folder / "scene.json").stat().st_mtime_ns
+        sources = set(src.ground_truth().provenance["asset_sources"].values())
+        assert set(scene["required"]) <= sources  # every required asset is in the scene
+    assert cli(["bench-data", "--suite", "ci", "--out", str(out)]) == 0
+    for name, stamp in stamps.items():  # resumed: finished scenes are not rewritten
+        assert (out / name / "scene.json").stat().st_mtime_ns == stamp
+
+
+def test_make_scene_cli(tmp_path: Path) -> None:
+    out = tmp_path / "one"
+    assert cli(["make-scene", "--seed", "11", "--out", str(out), "--frames", "4",
+                "--size", "160x120"]) == 0
+    meta = json.loads((out / "scene.json").read_text())
+    assert meta["frames"] == 4 and meta["intrinsics"]["width"] == 160
+    recipe = json.loads((out / "gt" / "recipe.json").read_text())
+    assert recipe["seed"] == 11
