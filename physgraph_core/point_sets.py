@@ -14,11 +14,15 @@ import io
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .atomic import write_bytes
 from .errors import InputError
+
+if TYPE_CHECKING:
+    from .types import SceneGraph
 
 
 @dataclass
@@ -27,6 +31,23 @@ class PointSets:
 
     objects: dict[str, np.ndarray] = field(default_factory=dict)
     parts: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+MIN_OPACITY = 0.1  # the paper's threshold for the Gaussians that make an object's AABB
+
+
+def graph_points(graph: "SceneGraph") -> PointSets:
+    """A run's geometry: each object's Gaussian means (opacity >= 0.1, as for its AABB)
+    and each part's observed points, for ``RUN_DIR/geometry.npz``."""
+    out = PointSets()
+    for obj in graph.objects:
+        if obj.gaussians is not None and len(obj.gaussians):
+            keep = obj.gaussians.opacities >= MIN_OPACITY
+            out.objects[obj.id] = np.asarray(obj.gaussians.means[keep], np.float32)
+        for part in obj.parts:
+            if part.points is not None and len(part.points):
+                out.parts[part.id] = np.asarray(part.points, np.float32)
+    return out
 
 
 def save_points(path: Path, points: PointSets) -> Path:
@@ -77,4 +98,4 @@ def load_points(path: Path) -> PointSets:
     return out
 
 
-__all__ = ["PointSets", "load_points", "save_points"]
+__all__ = ["PointSets", "graph_points", "load_points", "save_points"]

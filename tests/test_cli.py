@@ -34,8 +34,8 @@ def test_demo_end_to_end_finds_drawer_and_door(tmp_path: Path) -> None:
     joints = {p["label"]: p["joint"]["type"] for p in cabinet["parts"] if p["joint"]}
     assert joints.get("drawer") == "prismatic" and joints.get("door") == "revolute"
     metrics = json.loads((run / "metrics.json").read_text())
-    assert metrics["n_objects_matched"] == metrics["n_objects_gt"]
-    assert metrics["joint_type_accuracy"] == 1.0
+    assert metrics["objects"]["n_matched"] == metrics["objects"]["n_gt"]
+    assert metrics["articulation"]["joint_type_accuracy"] == 1.0
     assert (run / ".hydra" / "config.yaml").exists()
     model = mujoco.MjModel.from_xml_path(str(run / "mujoco" / "scene.xml"))
     assert model.njnt == 2

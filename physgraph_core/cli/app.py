@@ -1,8 +1,9 @@
 """The Hydra job behind ``physgraph run``: compose, build backends, run, write outputs.
 
 Each run directory holds Hydra's config snapshot (``.hydra/``), ``scene_graph.json``
-and the other exporters' outputs, ``provenance.json`` and, where the data carries ground
-truth, ``metrics.json``.
+and the other exporters' outputs, ``geometry.npz`` (object and part points, for the
+point-based metrics of ``physgraph eval``), ``provenance.json`` and, where the data
+carries ground truth, ``metrics.json``.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from ..atomic import write_json
+from ..point_sets import graph_points, save_points
 from ..errors import ConfigError, PhysGraphError
-from ..metrics import evaluate
+from ..metrics import evaluate_job
 from ..pipeline.params import PipelineParams
 from ..pipeline.run import Components, build_scene_graph
 from ..registry import MULTI_KINDS, Registry, load_registry
@@ -69,11 +71,13 @@ def run_job(cfg: DictConfig, out_dir: Path, registry: Registry | None = None) ->
     outputs: list[Path] = []
     for _, exporter in exporters:
         outputs.extend(exporter.export(graph, out_dir))
+    outputs.append(save_points(out_dir / "geometry.npz", graph_points(graph)))
     write_json(out_dir / "provenance.json", graph.provenance)
     metrics = None
     gt = source.ground_truth()
-    if gt is not None:
-        metrics = evaluate(graph, gt)
+    if gt is not None:  # plus gt/points.npz, geometry.npz, affordances where they exist
+        root = getattr(source, "root", None)
+        metrics = evaluate_job(graph, gt, out_dir, Path(root) if root is not None else None)
         write_json(out_dir / "metrics.json", metrics)
     return RunResult(out_dir, graph, outputs, metrics)
 

@@ -1,14 +1,35 @@
-"""The short table a run prints: objects, parts with joints, masses, outputs."""
+"""The short table a run prints: objects, parts with joints, masses, headline metrics."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.table import Table
 
 if TYPE_CHECKING:
     from .app import RunResult
+
+
+def _pct(value: Any) -> str:
+    return "-" if value is None else f"{100.0 * float(value):.1f}%"
+
+
+def headline(m: dict[str, Any]) -> str:
+    """One line of the figures that matter most, from the nested ``metrics.json`` dict."""
+    o, a, ms, sg = m["objects"], m["articulation"], m["mass"], m["scene_graph"]
+    k = str(max(sg["top_k"])) if sg["top_k"] else None
+    bits = [f"objects {o['n_matched']}/{o['n_gt']} matched",
+            f"joint acc {_pct(a['joint_type_accuracy'])}",
+            "ALDE " + ("-" if ms["alde"] is None else f"{ms['alde']:.3f}")]
+    if "segmentation" in m:
+        bits.append(f"mIoU {_pct(m['segmentation']['miou'])}")
+    if k is not None:
+        bits.append(f"R{k} obj {_pct(sg['objects']['recall'][k])}"
+                    f" fun {_pct(sg['functional']['recall'][k])}")
+    if "affordance" in m:
+        bits.append(f"affordance {_pct(m['affordance']['success_rate'])}")
+    return "metrics: " + ", ".join(bits)
 
 
 def print_summary(result: "RunResult", console: Console | None = None) -> None:
@@ -25,10 +46,7 @@ def print_summary(result: "RunResult", console: Console | None = None) -> None:
     for e in result.graph.edges:
         console.print(f"  {e.source} {e.relation} {e.target}")
     if result.metrics:
-        m = result.metrics
-        console.print("metrics: " + ", ".join(
-            f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
-            for k, v in m.items() if not isinstance(v, (dict, list))))
+        console.print(headline(result.metrics))
     console.print(f"outputs in {result.out_dir}")
     for p in result.outputs:
         console.print(f"  {p}")
