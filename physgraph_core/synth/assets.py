@@ -19,6 +19,7 @@ import trimesh
 from ..types import JointType, Material
 
 RGB = tuple[float, float, float]
+SHELL_M = 0.003  # wall thickness assumed for open (non-watertight) meshes, metres
 
 
 @dataclass(frozen=True)
@@ -75,8 +76,10 @@ class PartSpec:
 
     @property
     def volume(self) -> float:
-        """Solid volume: exact for watertight meshes, else of the convex hull."""
-        return float(sum(m.volume if m.is_watertight else m.convex_hull.volume
+        """Material volume: exact for watertight (closed) meshes; an open mesh (a scanned
+        or artist shell such as PartNet's bottles) is taken as a shell ``SHELL_M`` thick,
+        i.e. surface area x thickness, instead of filling the air it encloses."""
+        return float(sum(m.volume if m.is_watertight else m.area * SHELL_M
                          for m in self.meshes))
 
     def mass(self, materials: dict[str, Material]) -> float:
@@ -93,6 +96,8 @@ class AssetSpec:
     label: str
     parts: list[PartSpec] = field(default_factory=list)
     source: str = "procedural"
+    # Loaded assets: the 4x4 map from file coordinates to this local frame (None: built here).
+    frame_from_file: np.ndarray | None = None
 
     def mass(self, materials: dict[str, Material]) -> float:
         return float(sum(p.mass(materials) for p in self.parts))

@@ -19,6 +19,11 @@ from .assets import AssetSpec
 from .compose import AssetEntry
 
 SMALL_MAX_HEIGHT = 0.5  # m
+# PartNet-Mobility objects are normalised to unit size: scale them to a typical height
+# for their category (meta.json "model_cat"); metres.
+PARTNET_HEIGHTS: dict[str, float] = {"Bottle": 0.26, "Mug": 0.10, "Kettle": 0.25,
+                                     "StorageFurniture": 0.9, "Microwave": 0.3}
+PARTNET_DEFAULT_HEIGHT = 0.3
 URDF_SUFFIXES = (".urdf",)
 MJCF_SUFFIXES = (".xml", ".mjcf")
 
@@ -54,13 +59,27 @@ def entry_name(path: Path) -> str:
     return path.parent.name if path.stem == "mobility" else path.stem
 
 
+def _partnet_scale(urdf: Path) -> float:
+    """Scale factor for a PartNet-Mobility URDF (1 for any other URDF)."""
+    import json
+
+    meta = urdf.parent / "meta.json"
+    if urdf.name != "mobility.urdf" or not meta.is_file():
+        return 1.0
+    from .urdf_asset import load_urdf_asset
+
+    cat = json.loads(meta.read_text(encoding="utf-8")).get("model_cat", "")
+    lo, hi = load_urdf_asset(urdf).bounds()
+    return PARTNET_HEIGHTS.get(cat, PARTNET_DEFAULT_HEIGHT) / float(hi[2] - lo[2])
+
+
 @functools.lru_cache(maxsize=64)
 def _load(path: str) -> AssetSpec:
     p = Path(path)
     if p.suffix.lower() in URDF_SUFFIXES:
         from .urdf_asset import load_urdf_asset
 
-        return load_urdf_asset(p)
+        return load_urdf_asset(p, scale=_partnet_scale(p))
     if p.suffix.lower() in MJCF_SUFFIXES:
         from .mjcf_asset import load_mjcf_asset
 

@@ -273,18 +273,35 @@ def _trajectory(objects: list[PlacedObject], room: _Room, rng: np.random.Generat
     return walk_path(views, seed)
 
 
-def compose_scene(seed: int, entries: list[AssetEntry], options: ComposeOptions = ComposeOptions(),
-                  required: Sequence[str] = ()) -> SceneSpec:
+def compose_scene(seed: int, entries: list[AssetEntry],
+                  options: ComposeOptions = ComposeOptions(), required: Sequence[str] = ()
+                  ) -> SceneSpec:
     """The benchmark scene for ``seed`` from the asset ``entries`` (see module doc).
 
-    ``required`` names entries that must appear (the suites use it to cover every
-    asset); an entry that cannot be placed is an error naming it."""
-    rng = np.random.default_rng(seed)
+    ``required`` names entries that must appear, placed and seen by the camera (the
+    suites use it to cover every asset): the layout is redrawn (seeded attempts) until
+    they all are, and an error names the ones that never were."""
     by_name = {e.name: e for e in entries}
     missing = [n for n in required if n not in by_name]
     if missing:
         raise InputError(f"unknown required assets {missing}; known: {sorted(by_name)}")
-    req = [by_name[n] for n in required]
+    absent: set[str] = set()
+    for attempt in range(MAX_ATTEMPTS):
+        spec = _compose_once(seed, attempt, entries, options, [by_name[n] for n in required])
+        absent = set(required) - {o.asset.source for o in spec.objects}
+        if not absent:
+            return spec
+    raise InputError(f"could not place required assets {sorted(absent)} where the camera "
+                     f"sees them in {MAX_ATTEMPTS} layouts of seed {seed}")
+
+
+MAX_ATTEMPTS = 12
+
+
+def _compose_once(seed: int, attempt: int, entries: list[AssetEntry], options: ComposeOptions,
+                  req: list[AssetEntry]) -> SceneSpec:
+    """One seeded layout attempt (attempt 0 is the seed's own layout)."""
+    rng = np.random.default_rng(seed if attempt == 0 else [seed, attempt])
     groups = {p: [e for e in entries if e.placement == p] for p in ("wall", "floor", "surface")}
     n = {p: int(rng.integers(lo, hi + 1)) for p, (lo, hi) in
          (("wall", options.n_wall), ("floor", options.n_floor), ("surface", options.n_small))}
@@ -318,10 +335,6 @@ def compose_scene(seed: int, entries: list[AssetEntry], options: ComposeOptions 
                 footprints.append(fp)
                 add(entry, asset, tf)
                 break
-        else:
-            if entry in req:
-                raise InputError(f"could not place required asset {entry.name!r} in a "
-                                 f"{2 * room.half[0]:.1f} x {2 * room.half[1]:.1f} m room")
     for entry in picks["floor"]:
         asset = _jitter_colors(entry.build(rng), rng)
         for _ in range(60):

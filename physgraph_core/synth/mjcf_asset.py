@@ -1,0 +1,189 @@
+"""Articulated assets from MuJoCo MJCF files as ``AssetSpec``, compiled by mujoco itself.
+
+MuJoCo resolves includes, defaults, compiler angle units and mesh files, so the model is
+read from ``MjModel`` after ``mj_forward`` at ``qpos0`` (the pose the file describes):
+bodies without joints are welded to their parent and merge into its part; each hinge or
+slide joint gives a part (a body with several joints gets mesh-less intermediate parts,
+one per extra joint, as URDF helper links do); masses are MuJoCo's ``body_mass``.
+Closing, orienting (z up is MuJoCo's), centring, labels and materials follow
+``urdf_asset.build_asset``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import trimesh
+
+from ..errors import InputError
+from ..types import JointType
+from .assets import RGB, AssetSpec
+from .urdf_asset import LoadedAsset, RawJoint, RawPart, build_asset, part_label
+
+_DEFAULT_RGBA = np.array([0.5, 0.5, 0.5, 1.0])
+
+
+def _joint_line(path: Path, name: str | None) -> str:
+    """' at line N' for a named joint in the top file, best effort (includes not read)."""
+    try:
+        from lxml import etree
+
+        tree = etree.parse(str(path))
+    except Exception:  # only a hint for the message; mujoco already parsed the file
+        return ""
+    for el in tree.iter("joint", "freejoint"):
+        if el.get("name") == name or (name is None and el.tag == "freejoint"):
+            return f" at line {el.sourceline}"
+    return ""
+
+
+def _geom_mesh(model: Any, g: int, path: Path) -> trimesh.Trimesh | None:
+    """Geom ``g`` as a mesh in its own frame; None for planes (floors, walls)."""
+    import mujoco
+
+    gtype = int(model.geom_type[g])
+    size = np.asarray(model.geom_size[g], dtype=np.float64)
+    kind = mujoco.mjtGeom
+    if gtype == kind.mjGEOM_PLANE:
+        return None
+    if gtype == kind.mjGEOM_BOX:
+        return trimesh.creation.box(extents=2 * size)
+    if gtype == kind.mjGEOM_SPHERE:
+        return trimesh.creation.icosphere(subdivisions=3, radius=size[0])
+    if gtype == kind.mjGEOM_CAPSULE:
+        return trimesh.creation.capsule(height=2 * size[1], radius=size[0], count=[24, 24])
+    if gtype == kind.mjGEOM_CYLINDER:
+        return trimesh.creation.cylinder(radius=size[0], height=2 * size[1], sections=32)
+    if gtype == kind.mjGEOM_ELLIPSOID:
+        sphere = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+        sphere.apply_transform(np.diag([*size, 1.0]))
+        return sphere
+    if gtype == kind.mjGEOM_MESH:  # vertices are stored in the geom frame
+        mid = int(model.geom_dataid[g])
+        va, vn = int(model.mesh_vertadr[mid]), int(model.mesh_vertnum[mid])
+        fa, fn = int(model.mesh_faceadr[mid]), int(model.mesh_facenum[mid])
+        return trimesh.Trimesh(vertices=np.asarray(model.mesh_vert[va:va + vn], float),
+                               faces=np.asarray(model.mesh_face[fa:fa + fn]), process=False)
+    name = model.geom(g).name or f"#{g}"
+    raise InputError(f"geom {name!r} has unsupported type {kind(gtype).name}", path=path,
+                     field=name)
+
+
+def _geom_rgb(model: Any, g: int) -> RGB:
+    """geom_rgba, or the material's rgba where the geom keeps the default colour."""
+    rgba = np.asarray(model.geom_rgba[g], dtype=np.float64)
+    mat = int(model.geom_matid[g])
+    if mat >= 0 and np.allclose(rgba, _DEFAULT_RGBA):
+        rgba = np.asarray(model.mat_rgba[mat], dtype=np.float64)
+    c = np.clip(rgba[:3], 0.0, 1.0)
+    return (float(c[0]), float(c[1]), float(c[2]))
+
+
+def load_mjcf_details(path: str | Path, label: str | None = None,
+                      materials: dict[str, str] | None = None) -> LoadedAsset:
+    """``load_mjcf_asset`` plus how each part and joint maps back to the file."""
+    import mujoco
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("MJCF file not found", path=path)
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as e:
+        raise InputError(f"cannot load MJCF: {str(e).strip()}", path=path) from e
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+
+    J = mujoco.mjtJoint  # noqa: N806 (the enum)
+    for j in range(model.njnt):
+        jt = int(model.jnt_type[j])
+        if jt in (J.mjJNT_FREE, J.mjJNT_BALL):
+            name = model.joint(j).name or None
+            body = model.body(int(model.jnt_bodyid[j])).name
+            kind = "free" if jt == J.mjJNT_FREE else "ball"
+            raise InputError(f"{kind} joint {name or '(unnamed)'!r} on body {body!r}"
+                             f"{_joint_line(path, name)} is not supported (only hinge and "
+                             "slide joints)", path=path, field=name or kind)
+
+    def frame(b: int) -> np.ndarray:
+        f = np.eye(4)
+        f[:3, :3] = np.asarray(data.xmat[b]).reshape(3, 3)
+        f[:3, 3] = data.xpos[b]
+        return f
+
+    # Part 0 is the root: the world body and bodies welded to it; dropped if it has no
+    # geometry (then the asset frame is the root).
+    root = RawPart("world", "body", np.eye(4), [], [], None, None, None, [])
+    parts: list[RawPart] = [root]
+    part_of_body: dict[int, int] = {0: 0}  # body -> part that carries its geoms
+    for b in range(1, model.nbody):  # MuJoCo orders parents before children
+        name = model.body(b).name or f"body{b}"
+        attach = part_of_body[int(model.body_parentid[b])]
+        nj, adr = int(model.body_jntnum[b]), int(model.body_jntadr[b])
+        for i in range(nj):
+            j = adr + i
+            jname = model.joint(j).name or f"{name}_joint{i}"
+            q0 = float(model.qpos0[model.jnt_qposadr[j]])
+            jtype: JointType = "revolute" if int(model.jnt_type[j]) == J.mjJNT_HINGE \
+                else "prismatic"
+            if model.jnt_limited[j]:
+                lo, hi = (float(v) - q0 for v in model.jnt_range[j])
+            elif jtype == "revolute":
+                lo, hi = -math.pi, math.pi
+            else:
+                raise InputError(f"slide joint {jname!r}{_joint_line(path, jname)} has no "
+                                 "range", path=path, field=jname)
+            last = i == nj - 1  # earlier joints of the body: mesh-less helper parts
+            pname = name if last else f"{name}_{jname}"
+            parts.append(RawPart(pname, part_label(pname if last else jname), frame(b),
+                                 [], [], None, attach,
+                                 RawJoint(jname, jtype, np.array(data.xaxis[j], float),
+                                          np.array(data.xanchor[j], float), (lo, hi))))
+            attach = len(parts) - 1
+        part_of_body[b] = attach
+        part = parts[attach]
+        if attach == 0 and part.name == "world" and int(model.body_geomnum[b]):
+            part.name, part.label, part.frame = name, part_label(name), frame(b)
+        part.links.append(name)
+        mass = float(model.body_mass[b])
+        if mass > 0.0:
+            part.mass_kg = (part.mass_kg or 0.0) + mass
+    for g in range(model.ngeom):
+        if model.geom_rgba[g][3] <= 0.0:
+            continue  # invisible (collision-only) geom
+        mesh = _geom_mesh(model, g, path)
+        if mesh is None:
+            continue
+        tf = np.eye(4)
+        tf[:3, :3] = np.asarray(data.geom_xmat[g]).reshape(3, 3)
+        tf[:3, 3] = data.geom_xpos[g]
+        mesh.apply_transform(tf)
+        part = parts[part_of_body[int(model.geom_bodyid[g])]]
+        part.meshes.append(mesh)
+        part.colors.append(_geom_rgb(model, g))
+    if not root.meshes:
+        parts = parts[1:]
+        for p in parts:
+            p.parent = None if not p.parent else p.parent - 1
+
+    model_name = model.names.split(b"\0", 1)[0].decode() if model.names else ""
+    name = label or (model_name.lower().replace(" ", "_")
+                     if model_name and model_name != "MuJoCo Model" else path.stem.lower())
+    return build_asset(parts, label=name, up=np.array([0.0, 0.0, 1.0]),
+                       default_front=np.array([0.0, -1.0, 0.0]), source=f"mjcf:{path}",
+                       path=path, materials=materials)
+
+
+def load_mjcf_asset(path: str | Path, label: str | None = None,
+                    materials: dict[str, str] | None = None) -> AssetSpec:
+    """An articulated asset from an MJCF file in the project's asset frame (z up, front
+    -y, bottom at z = 0, centred) at its closed configuration; hinge -> revolute, slide
+    -> prismatic; free and ball joints are refused. ``materials``: part label ->
+    material short name over the defaults of ``urdf_asset``."""
+    return load_mjcf_details(path, label, materials).asset
+
+
+__all__ = ["load_mjcf_asset", "load_mjcf_details"]
