@@ -190,3 +190,66 @@ def test_make_scene_cli(tmp_path: Path) -> None:
     assert meta["frames"] == 4 and meta["intrinsics"]["width"] == 160
     recipe = json.loads((out / "gt" / "recipe.json").read_text())
     assert recipe["seed"] == 11
+
+
+def test_ground_truth_fed_back_scores_perfectly(tmp_path: Path) -> None:
+    """The whole chain on a generated scene: GT graph, GT points and GT answers written as
+    a run directory give perfect figures in every section of ``physgraph eval``."""
+    import shutil
+
+    from physgraph_core.synth.catalog import procedural_entries
+
+    scene = write_scene(compose_scene(9, procedural_entries(), SMALL), tmp_path / "scene",
+                        progress=False)
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(scene / "gt" / "scene_graph.json", run / "scene_graph.json")
+    shutil.copy(scene / "gt" / "points.npz", run / "geometry.npz")
+    queries = json.loads((scene / "gt" / "affordances.json").read_text())["queries"]
+    assert len(queries) >= 2
+    (run / "affordances.json").write_text(json.dumps({"answers": [
+        {"query_id": q["id"], "query": q["query"], "part_ids": q["part_ids"]} for q in queries]}))
+    assert cli(["eval", str(run), "--gt", str(scene)]) == 0
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["objects"]["n_matched"] == m["objects"]["n_gt"] > 0
+    assert m["segmentation"]["miou"] == pytest.approx(1.0)
+    assert m["segmentation"]["instance_mean_iou"] == pytest.approx(1.0)
+    assert m["mass"]["mnre"] == pytest.approx(1.0) and m["mass"]["alde"] == pytest.approx(0.0)
+    assert m["articulation"]["joint_type_accuracy"] == 1.0
+    assert m["articulation"]["orientation_error_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert m["affordance"]["success_rate"] == 1.0
+    # A wrong answer (another query's parts) is scored as a failure.
+    answers = json.loads((run / "affordances.json").read_text())
+    a = answers["answers"]
+    a[0]["part_ids"], a[1]["part_ids"] = a[1]["part_ids"], a[0]["part_ids"]
+    (run / "affordances.json").write_text(json.dumps(answers))
+    assert cli(["eval", str(run), "--gt", str(scene)]) == 0
+    assert json.loads((run / "metrics.json").read_text())["affordance"]["success_rate"] < 1.0
+
+
+def test_position_words_name_a_drawer_stack_from_the_top() -> None:
+    from physgraph_core.synth.queries import position_words
+    from physgraph_core.synth.scene import PlacedObject
+
+    asset = furniture.make_drawer_cabinet(np.random.default_rng(3))
+    obj = PlacedObject(1, asset, np.eye(4))
+    drawers = [k for k, p in enumerate(asset.parts) if p.label == "drawer"]
+    words = position_words(obj, drawers)
+    assert len(drawers) >= 3 and set(words) == set(drawers)
+    z = {k: np.concatenate([m.vertices for m in asset.parts[k].meshes])[:, 2].mean()
+         for k in drawers}
+    assert words[max(z, key=z.get)] == "top" and words[min(z, key=z.get)] == "bottom"
+    assert len(set(words.values())) == len(drawers)
+
+
+def test_missing_mesh_in_an_asset_file_is_a_clear_cli_error(tmp_path: Path, capsys) -> None:
+    urdf = tmp_path / "bad.urdf"
+    urdf.write_text('<robot name="bad">\n  <link name="body">\n    <visual><geometry>\n'
+                    '      <mesh filename="nowhere.glb"/>\n    </geometry></visual>\n'
+                    '  </link>\n</robot>\n')
+    out = tmp_path / "scene"
+    assert cli(["make-scene", "--seed", "0", "--out", str(out), "--frames", "2",
+                "--assets", str(urdf)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.urdf" in err and "nowhere.glb" in err and "line" in err
+    assert not out.exists()

@@ -385,7 +385,7 @@ class ClearedPath:
 
     base: Trajectory
     obstacles: tuple[tuple[float, float, float, float, float], ...]  # lo_x, lo_y, hi_x, hi_y, top_z
-    margin: float = 0.6
+    margin: float = 0.8
     headroom: float = 0.9
 
     def poses(self, n_frames: int) -> list[np.ndarray]:

@@ -31,36 +31,62 @@ def _centres(obj: PlacedObject, indices: list[int]) -> np.ndarray:
     return np.array(out)
 
 
+def _ranks(values: np.ndarray, tol: float) -> np.ndarray:
+    """Group sorted 1-D values into bands (a new band after a gap > ``tol``): band index
+    per value, in ascending order of value."""
+    order = np.argsort(values, kind="stable")
+    bands = np.zeros(len(values), dtype=int)
+    band = 0
+    for prev, cur in zip(order[:-1], order[1:]):
+        if values[cur] - values[prev] > tol:
+            band += 1
+        bands[cur] = band
+    return bands
+
+
+def _row_words(n: int) -> list[str]:
+    """Words for n rows from the top."""
+    if n == 1:
+        return [""]
+    if n == 2:
+        return ["top", "bottom"]
+    if n == 3:
+        return ["top", "middle", "bottom"]
+    return [*_ORDINALS[: n - 1], "bottom"] if n <= len(_ORDINALS) else []
+
+
+def _col_words(n: int) -> list[str]:
+    return {1: [""], 2: ["left", "right"], 3: ["left", "middle", "right"]}.get(n, [])
+
+
 def position_words(obj: PlacedObject, indices: list[int]) -> dict[int, str]:
-    """A word per part that tells same-label parts apart: top/second/.../bottom when they
-    are stacked, left/middle/right when side by side; "" for a single part."""
+    """A phrase per part telling same-label parts apart on a front grid: rows top/middle/
+    bottom (ordinals past three), columns left/middle/right, both when both vary ("top
+    left drawer"); "" for a single part. Parts with no unique phrase are left out."""
     if len(indices) == 1:
         return {indices[0]: ""}
     c = _centres(obj, indices)
-    spread = c.max(axis=0) - c.min(axis=0)
-    if spread[2] >= spread[0]:  # stacked: rank from the top
-        order = list(np.argsort(-c[:, 2], kind="stable"))
-        words = list(_ORDINALS[: len(order)])
-        words[-1] = "bottom"
-        if len(order) > len(_ORDINALS):
-            return {}
-    else:
-        order = list(np.argsort(c[:, 0], kind="stable"))
-        if len(order) == 2:
-            words = ["left", "right"]
-        elif len(order) == 3:
-            words = ["left", "middle", "right"]
-        else:
-            return {}
-    return {indices[int(i)]: w for i, w in zip(order, words)}
+    size = np.ptp(np.concatenate([m.vertices for p in obj.asset.parts for m in p.meshes]),
+                  axis=0)
+    cols = _ranks(c[:, 0], 0.08 * max(float(size[0]), 1e-6))
+    rows = _ranks(-c[:, 2], 0.08 * max(float(size[2]), 1e-6))
+    cw = _col_words(int(cols.max()) + 1)
+    rw = _row_words(int(rows.max()) + 1)
+    if not cw or not rw:
+        return {}
+    words = {k: "centre" if (rw[r], cw[q]) == ("middle", "middle") else
+             " ".join(w for w in (rw[r], cw[q]) if w)
+             for k, r, q in zip(indices, rows.tolist(), cols.tolist())}
+    counts = Counter(words.values())
+    return {k: w for k, w in words.items() if counts[w] == 1}
 
 
 def _object_names(spec: SceneSpec, counts: Counter[str]) -> dict[int, str]:
     """A phrase naming each object unambiguously: its label when unique, else "<label>
     with the <item> on it" / "<label> on the <support>" through a relation whose other
     end has a unique label. Objects with no such phrase get no queries."""
-    names = {o.id: o.label for o in spec.objects if counts[o.label] == 1}
-    labels = {o.id: o.label for o in spec.objects}
+    names = {o.id: _words(o.label) for o in spec.objects if counts[o.label] == 1}
+    labels = {o.id: _words(o.label) for o in spec.objects}
     candidates: dict[int, list[str]] = {}
     for s, t, rel in spec.geometry.relations:
         if counts[labels[s]] == 1:
@@ -77,18 +103,31 @@ def _object_names(spec: SceneSpec, counts: Counter[str]) -> dict[int, str]:
     return names
 
 
+def _words(label: str) -> str:
+    """A label as words for a phrase ("kitchen_counter" -> "kitchen counter")."""
+    return label.replace("_", " ").replace("-", " ")
+
+
 def _named(word: str, label: str) -> str:
     return f"{word} {label}" if word else label
 
 
-def affordance_queries(spec: SceneSpec) -> list[dict[str, object]]:
-    """The scene's queries as ``gt/affordances.json`` entries (ids q0, q1, ...)."""
+def affordance_queries(spec: SceneSpec, visible: set[int] | None = None
+                       ) -> list[dict[str, object]]:
+    """The scene's queries as ``gt/affordances.json`` entries (ids q0, q1, ...).
+
+    With ``visible`` (the part ids the camera saw), a query's target keeps only seen
+    parts and a query left with none is dropped: the benchmark never asks for a part no
+    frame shows."""
     counts = Counter(o.label for o in spec.objects)
     out: list[dict[str, object]] = []
     names = _object_names(spec, counts)
 
     def add(query: str, obj: PlacedObject, part_indices: list[int], action: str) -> None:
-        ids = [str(obj.part_ids[k]) for k in part_indices]
+        ids = [str(obj.part_ids[k]) for k in part_indices
+               if visible is None or obj.part_ids[k] in visible]
+        if not ids:
+            return
         out.append({"id": f"q{len(out)}", "query": query, "object_id": str(obj.id),
                     "part_ids": ids, "action": action})
 
@@ -105,7 +144,7 @@ def affordance_queries(spec: SceneSpec) -> list[dict[str, object]]:
         pnames: dict[int, str] = {}
         for label, idx in sorted(by_label.items()):
             for k, word in position_words(obj, idx).items():
-                pnames[k] = _named(word, label)
+                pnames[k] = _named(word, _words(label))
         for k, p in enumerate(parts):
             if k not in pnames:
                 continue
@@ -115,7 +154,7 @@ def affordance_queries(spec: SceneSpec) -> list[dict[str, object]]:
             elif p.label in TURNABLE and p.joint is not None:
                 add(f"turn the {pnames[k]} of the {obj_name}", obj, [k], "turn")
             elif p.label in GRASPABLE and p.attached_to is not None \
-                    and p.attached_to in pnames:
+                    and parts[p.attached_to].joint is not None and p.attached_to in pnames:
                 add(f"grasp the handle of the {pnames[p.attached_to]} of the {obj_name}",
                     obj, [k], "grasp")
         if obj.asset.mass(mats) <= PORTABLE_MAX_KG:

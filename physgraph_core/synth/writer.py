@@ -136,11 +136,13 @@ def write_scene(scene_spec: SceneSpec, out_dir: str | Path, n_frames: int | None
         _write_json(tmp / "scene.json", _scene_json(spec))
         (tmp / "poses.txt").write_text(_poses_text(spec.poses), encoding="utf-8")
         _write_json(tmp / "gt" / "scene_graph.json", graph_to_dict(spec.ground_truth()))
-        _write_json(tmp / "gt" / "affordances.json",
-                    {"version": 1, "queries": affordance_queries(spec)})
         visible = VisiblePoints()
         _render_all(tmp, spec, progress, visible)
-        save_points(tmp / "gt" / "points.npz", visible.point_sets())
+        points = visible.point_sets()
+        save_points(tmp / "gt" / "points.npz", points)
+        seen = {int(pid) for pid in points.parts}
+        _write_json(tmp / "gt" / "affordances.json",
+                    {"version": 1, "queries": affordance_queries(spec, seen)})
         for rel, obj in (extra_json or {}).items():
             _write_json(tmp / rel, obj)
     return out
