@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
+from test_datasets import raises_input
 
 from physgraph_core.errors import ConfigError, InputError
 from physgraph_core.geometry import backproject
@@ -38,13 +39,6 @@ def data_dir(name: str) -> Path:
     return folder
 
 
-def raises_input(fn, *words: str) -> InputError:
-    with pytest.raises(InputError) as info:
-        fn()
-    msg = str(info.value)
-    for w in words:
-        assert w in msg, f"{w!r} not in error message: {msg}"
-    return info.value
 
 
 def write_png(path: Path, img: np.ndarray) -> None:

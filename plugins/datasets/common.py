@@ -218,8 +218,8 @@ def _check_size(img: np.ndarray, intrinsics: Intrinsics, path: Path, frame: int,
                          f"{intrinsics.width}x{intrinsics.height}", path=path, frame=frame)
 
 
-def read_rgb(path: Path, frame: int, intrinsics: Intrinsics) -> np.ndarray:
-    """An 8-bit colour image as RGB uint8 (H, W, 3); alpha, if any, is dropped."""
+def _decode_color(path: Path, frame: int) -> np.ndarray:
+    """The decoded 8-bit BGR(A) image, checked for depth and channel count."""
     img = _decode(path, frame, "rgb")
     if img.dtype != np.uint8:
         raise InputError(f"rgb image must be 8-bit, got dtype {img.dtype}", path=path,
@@ -227,9 +227,19 @@ def read_rgb(path: Path, frame: int, intrinsics: Intrinsics) -> np.ndarray:
     if img.ndim != 3 or img.shape[2] not in (3, 4):
         ch = 1 if img.ndim == 2 else img.shape[2]
         raise InputError(f"rgb image must have 3 channels, got {ch}", path=path, frame=frame)
-    _check_size(img, intrinsics, path, frame, "rgb")
+    return img
+
+
+def _to_rgb(img: np.ndarray) -> np.ndarray:
     code = cv2.COLOR_BGR2RGB if img.shape[2] == 3 else cv2.COLOR_BGRA2RGB
     return cv2.cvtColor(img, code)
+
+
+def read_rgb(path: Path, frame: int, intrinsics: Intrinsics) -> np.ndarray:
+    """An 8-bit colour image as RGB uint8 (H, W, 3); alpha, if any, is dropped."""
+    img = _decode_color(path, frame)
+    _check_size(img, intrinsics, path, frame, "rgb")
+    return _to_rgb(img)
 
 
 def read_depth(path: Path, frame: int, intrinsics: Intrinsics, depth_scale: float,
@@ -413,20 +423,13 @@ def read_rgb_resized(path: Path, frame: int, intrinsics: Intrinsics) -> np.ndarr
     For datasets whose colour camera has another resolution than the depth camera whose
     intrinsics the frame uses (ScanNet: 1296x968 colour, 640x480 depth).
     """
-    img = _decode(path, frame, "rgb")
-    if img.dtype != np.uint8:
-        raise InputError(f"rgb image must be 8-bit, got dtype {img.dtype}", path=path,
-                         frame=frame)
-    if img.ndim != 3 or img.shape[2] not in (3, 4):
-        ch = 1 if img.ndim == 2 else img.shape[2]
-        raise InputError(f"rgb image must have 3 channels, got {ch}", path=path, frame=frame)
+    img = _decode_color(path, frame)
     size = (intrinsics.width, intrinsics.height)
     if (img.shape[1], img.shape[0]) != size:
         shrink = img.shape[1] > size[0]
         img = cv2.resize(img, size, interpolation=cv2.INTER_AREA if shrink
                          else cv2.INTER_LINEAR)
-    code = cv2.COLOR_BGR2RGB if img.shape[2] == 3 else cv2.COLOR_BGRA2RGB
-    return cv2.cvtColor(img, code)
+    return _to_rgb(img)
 
 
 def check_positive_number(value: object, key: str) -> float:
