@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -30,10 +31,24 @@ def _entries() -> list[AssetEntry]:
             AssetEntry("box", furniture.make_box, "surface")]
 
 
-@pytest.fixture(scope="module")
-def spec():
-    return compose_scene(7, _entries(), ComposeOptions(frames=8, width=240, height=180,
-                                                       half_open_probability=1.0))
+HABITAT = ("habitat_articulated/fridge/fridge.urdf",
+           "habitat_articulated/kitchen_counter/kitchen_counter.urdf")
+
+
+@pytest.fixture(scope="module", params=["procedural", "habitat"])
+def spec(request):
+    """A composed scene with every joint half-open: procedural furniture only, or with
+    the real habitat URDF assets (fridge doors, counter drawers) placed in it."""
+    options = ComposeOptions(frames=8, width=240, height=180, half_open_probability=1.0)
+    if request.param == "procedural":
+        return compose_scene(7, _entries(), options)
+    from physgraph_core.synth.catalog import asset_entries
+
+    root = Path(os.environ["PHYSGRAPH_DATA"])
+    if not (root / HABITAT[0]).is_file():
+        pytest.skip(f"shared data folder {root} absent")
+    entries, names = asset_entries([root / p for p in HABITAT], procedural=False)
+    return compose_scene(7, entries + _entries()[1:], options, required=names)
 
 
 def _raycaster(meshes) -> o3d.t.geometry.RaycastingScene:
@@ -103,7 +118,10 @@ def test_half_open_parts_are_rendered_open(spec) -> None:
             state = obj.states[k]
             assert state > 0
             closed = np.concatenate([m.vertices for m in part.meshes]).mean(axis=0)
-            closed_w = obj.transform[:3, :3] @ closed + obj.transform[:3, 3]
+            parent = np.eye(4) if part.attached_to is None else \
+                obj.asset.part_motions(obj.states)[part.attached_to]
+            tf = obj.transform @ parent
+            closed_w = tf[:3, :3] @ closed + tf[:3, 3]
             posed = np.concatenate([m.vertices for m, _, pid in obj.world_meshes()
                                     if pid == obj.part_ids[k]]).mean(axis=0)
             axis = obj.world_joint(k).axis
