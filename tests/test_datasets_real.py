@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 from test_datasets import raises_input
 
-from physgraph_core.errors import ConfigError, InputError
+from physgraph_core.errors import ConfigError
 from physgraph_core.geometry import backproject
 from physgraph_core.registry import Registry
 from physgraph_core.testing.conformance import check_dataset

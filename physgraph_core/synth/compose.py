@@ -19,16 +19,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass, replace
 
 import numpy as np
 import open3d as o3d
 import trimesh
 
 from ..errors import InputError
-from ..types import AABB
-from .assets import AssetSpec, PartSpec, box
+from .assets import AssetSpec, box
 from .camera import Trajectory, look_at, orbit_path, walk_path
 from .materials import load_materials
 from .scene import (

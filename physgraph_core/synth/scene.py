@@ -27,7 +27,7 @@ from ..types import (
     SceneGraph,
 )
 from .assets import RGB, AssetSpec, box
-from .camera import CameraPath, Trajectory, look_at
+from .camera import CameraPath, Trajectory
 from .furniture import make_box, make_cabinet, make_mug, make_table
 from .materials import load_materials
 

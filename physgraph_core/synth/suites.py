@@ -12,7 +12,7 @@ are left out and the manifest says so.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -110,9 +110,7 @@ def suite_recipes(name: str) -> list[SceneRecipe]:
 
 def _available(recipe: SceneRecipe) -> SceneRecipe:
     """The recipe without the file assets this machine lacks."""
-    assets = tuple(a for a in recipe.assets if resolve_asset(a).is_file())
-    return recipe if assets == recipe.assets else SceneRecipe(
-        **{**asdict(recipe), "assets": assets, "required": recipe.required})
+    return replace(recipe, assets=tuple(a for a in recipe.assets if resolve_asset(a).is_file()))
 
 
 def recipe_entries(recipe: SceneRecipe) -> tuple[list[AssetEntry], SceneRecipe]:
@@ -121,8 +119,7 @@ def recipe_entries(recipe: SceneRecipe) -> tuple[list[AssetEntry], SceneRecipe]:
 
     entries, names = asset_entries([resolve_asset(a) for a in recipe.assets],
                                    procedural=recipe.procedural)
-    required = tuple(dict.fromkeys((*recipe.required, *names)))
-    return entries, SceneRecipe(**{**asdict(recipe), "required": required})
+    return entries, replace(recipe, required=tuple(dict.fromkeys((*recipe.required, *names))))
 
 
 def write_suite(name: str, out: Path, progress: bool = True) -> dict[str, Any]:
