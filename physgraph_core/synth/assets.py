@@ -5,7 +5,7 @@ configuration. Each part carries its label, meshes with base colours, a material
 optionally an annotated mass (asset files such as the habitat URDFs have link masses),
 and, for a moving part, a 1-DoF joint expressed in the asset frame. ``attached_to`` makes
 the parts a tree (a handle rides on its door), so posing joint values moves whole
-subtrees. Procedural builders are in ``furniture.py``; URDF and MJCF loaders in
+subtrees. Procedural builders are in the ``furniture`` package; URDF and MJCF loaders in
 ``urdf_asset.py`` and ``mjcf_asset.py``.
 """
 

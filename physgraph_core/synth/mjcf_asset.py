@@ -5,8 +5,8 @@ read from ``MjModel`` after ``mj_forward`` at ``qpos0`` (the pose the file descr
 bodies without joints are welded to their parent and merge into its part; each hinge or
 slide joint gives a part (a body with several joints gets mesh-less intermediate parts,
 one per extra joint, as URDF helper links do); masses are MuJoCo's ``body_mass``.
-Closing, orienting (z up is MuJoCo's), centring, labels and materials follow
-``urdf_asset.build_asset``.
+Closing, orienting (z up is MuJoCo's) and centring follow ``asset_frame.build_asset``,
+labels and materials follow ``asset_labels.py``, as for URDF files.
 """
 
 from __future__ import annotations
@@ -20,8 +20,9 @@ import trimesh
 
 from ..errors import InputError
 from ..types import JointType
+from .asset_frame import LoadedAsset, RawJoint, RawPart, build_asset
+from .asset_labels import part_label
 from .assets import RGB, AssetSpec
-from .urdf_asset import LoadedAsset, RawJoint, RawPart, build_asset, part_label
 
 _DEFAULT_RGBA = np.array([0.5, 0.5, 0.5, 1.0])
 
@@ -182,7 +183,7 @@ def load_mjcf_asset(path: str | Path, label: str | None = None,
     """An articulated asset from an MJCF file in the project's asset frame (z up, front
     -y, bottom at z = 0, centred) at its closed configuration; hinge -> revolute, slide
     -> prismatic; free and ball joints are refused. ``materials``: part label ->
-    material short name over the defaults of ``urdf_asset``."""
+    material short name over the defaults of ``asset_labels``."""
     return load_mjcf_details(path, label, materials).asset
 
 
