@@ -193,8 +193,12 @@ def test_bench_data_ci_suite_writes_and_resumes(tmp_path: Path) -> None:
         src = SceneFolderSource(SceneFolderConfig(path=str(folder)))
         assert len(src) == scene["frames"] and src.ground_truth() is not None
         stamps[scene["name"]] = (folder / "scene.json").stat().st_mtime_ns
-        sources = set(src.ground_truth().provenance["asset_sources"].values())
-        assert set(scene["required"]) <= sources  # every required asset is in the scene
+        gt = src.ground_truth()
+        sources = gt.provenance["asset_sources"]
+        assert set(scene["required"]) <= set(sources.values())  # every required asset is in
+        for oid, name in sources.items():  # the habitat fridge keeps its URDF link masses
+            if name == "fridge.urdf":
+                assert gt.object(oid).mass_kg == pytest.approx(70.0 + 8.0 + 6.0)
     assert cli(["bench-data", "--suite", "ci", "--out", str(out)]) == 0
     for name, stamp in stamps.items():  # resumed: finished scenes are not rewritten
         assert (out / name / "scene.json").stat().st_mtime_ns == stamp

@@ -2,8 +2,9 @@
 
 Asset files are loaded once per process (``functools.lru_cache``) and normalised to the
 project's asset frame by their loaders; a file asset goes against a wall when it is taller
-than ``SMALL_MAX_HEIGHT``, else on a surface. Entry names are file stems (the folder name
-for PartNet-Mobility's generic ``mobility.urdf``), so a suite can require "fridge".
+than ``SMALL_MAX_HEIGHT``, else on a surface. Entry names are file names ("fridge.urdf"; with
+the folder for PartNet-Mobility's generic ``mobility.urdf``), apart from the procedural
+categories' names ("fridge"), so a suite can require either.
 """
 
 from __future__ import annotations
@@ -56,7 +57,10 @@ def expand_asset_paths(paths: Sequence[Path]) -> list[Path]:
 
 
 def entry_name(path: Path) -> str:
-    return path.parent.name if path.stem == "mobility" else path.stem
+    """The file name ("fridge.urdf"), with its folder for PartNet-Mobility's generic
+    "mobility.urdf"; the suffix keeps file entries apart from procedural categories
+    ("fridge" is the procedural fridge)."""
+    return f"{path.parent.name}/{path.name}" if path.stem == "mobility" else path.name
 
 
 def _partnet_scale(urdf: Path) -> float:
