@@ -125,7 +125,21 @@ def test_first_party_plugin_conforms(kind, name, tmp_path, request):
         if fixture is None:
             pytest.fail(f"no test data for first-party dataset plugin {name!r}: add a folder")
         overrides["path"] = str(request.getfixturevalue(fixture))
+    elif kind in MODEL_KINDS:
+        # Model-backed plugins need weights: a fixture ``conformance_<kind>_<name>``
+        # (in one of the tests/fixtures_*.py plugins) builds a tiny model and returns
+        # the config overrides that point at it; offline plugins have no such fixture.
+        fixture = f"conformance_{kind}_{name}"
+        if fixture in request.fixturenames or _has_fixture(request, fixture):
+            overrides.update(request.getfixturevalue(fixture))
     check_plugin(load_registry(), kind, name, overrides, tmp_dir=tmp_path)
+
+
+MODEL_KINDS = ("detector", "embedder", "map", "part_segmenter", "reasoner")
+
+
+def _has_fixture(request, name: str) -> bool:
+    return bool(request._fixturemanager.getfixturedefs(name, request.node))
 
 
 def test_replica_reads_back_the_synthetic_depth(replica_dir):

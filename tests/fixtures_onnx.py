@@ -1,0 +1,4 @@
+"""Shared test fixtures (onnx backends): tiny self-built models and the
+conformance overrides (``conformance_<kind>_<name>``) that point at them."""
+
+from __future__ import annotations
