@@ -17,6 +17,7 @@ class AssociationParams:
     min_detections: int = 2  # objects seen fewer times are removed as noise
     merge_overlap: float = 0.7  # post-merge: AABB overlap ratio of the smaller object ...
     merge_cosine: float = 0.8  # ... and feature cosine above which duplicates merge
+    index_cell_m: float = 0.5  # grid cell of the spatial index over object boxes (metres)
 
 
 @dataclass

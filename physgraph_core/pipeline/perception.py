@@ -5,13 +5,15 @@
 Association is the paper's: ``S = lambda * IoU(B_j, box of lifted points)
 + (1 - lambda) * cos(f_k, f_j)`` over the objects that overlap in space; below
 ``delta_s`` a new object starts, else features are averaged by detection count and the
-Gaussians united.
+Gaussians united. Candidates come from a grid index over the object boxes
+(``spatial_index.py``), so the cost per detection does not grow with the map.
 """
 
 from __future__ import annotations
 
 import heapq
-from collections import Counter
+import time
+from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,6 +21,7 @@ import numpy as np
 from ..interfaces import Detector, Embedder, MapBackend
 from ..types import AABB, Detection, Frame, Gaussians
 from .params import AssociationParams, KeyframeParams
+from .spatial_index import AABBGrid
 
 
 @dataclass(order=True)
@@ -96,26 +99,38 @@ class Perception:
         self.assoc = association or AssociationParams()
         self.kf = keyframes or KeyframeParams()
         self.stats = PerceptionStats()
+        self.stage_seconds: dict[str, float] = defaultdict(float)  # detect, embed, lift, associate
         self._objects: dict[int, TrackedObject] = {}
+        self._index = AABBGrid(self.assoc.index_cell_m)
         self._next_id = 1
 
     # -- streaming -----------------------------------------------------------------------
     def add_frame(self, frame: Frame) -> list[int]:
         """Detect and associate one frame; return the object id of each kept detection."""
         self.stats.frames += 1
+        clock = self.stage_seconds
+        t0 = time.perf_counter()
         detections = self.detector.detect(frame)
+        t1 = time.perf_counter()
+        clock["detect"] += t1 - t0
         if not detections:
             self.stats.frames_without_detections += 1
             return []
         self.stats.detections += len(detections)
         features = self.embedder.embed(frame, detections)
+        t2 = time.perf_counter()
+        clock["embed"] += t2 - t1
         assigned: list[int] = []
         for det, feat in zip(detections, features):
+            t3 = time.perf_counter()
             g = self.map.lift(frame, det, feat)
+            t4 = time.perf_counter()
+            clock["lift"] += t4 - t3
             if len(g) < self.assoc.min_points:
                 self.stats.dropped_few_points += 1
                 continue
             assigned.append(self._associate(frame, det, feat, g))
+            clock["associate"] += time.perf_counter() - t4
         return assigned
 
     def _associate(self, frame: Frame, det: Detection, feat: np.ndarray, g: Gaussians) -> int:
@@ -124,6 +139,7 @@ class Perception:
         if match is None:
             obj = TrackedObject(self._next_id, g, feat.astype(np.float32), box)
             self._objects[obj.id] = obj
+            self._index.insert(obj.id, box)
             self._next_id += 1
             self.stats.new_objects += 1
         else:
@@ -132,6 +148,7 @@ class Perception:
             obj.feature = ((n * obj.feature + feat) / (n + 1)).astype(np.float32)
             obj.gaussians = self.map.merge(obj.gaussians, g)
             obj.aabb = self.map.aabb(obj.gaussians)
+            self._index.insert(obj.id, obj.aabb)
             obj.n_detections += 1
             self.stats.merges += 1
         obj.labels[det.label] += 1
@@ -139,13 +156,13 @@ class Perception:
         return obj.id
 
     def _best_match(self, box: AABB, feat: np.ndarray) -> int | None:
-        if not self._objects:
+        m = self.assoc.box_margin  # a flat patch seen head-on has a zero-volume box
+        ids = np.asarray(self._index.query(box, 2 * m), dtype=np.int64)
+        if len(ids) == 0:
             return None
-        ids = np.fromiter(self._objects.keys(), dtype=np.int64)
         objs = [self._objects[i] for i in ids]
         mins = np.stack([o.aabb.min for o in objs])
         maxs = np.stack([o.aabb.max for o in objs])
-        m = self.assoc.box_margin  # a flat patch seen head-on has a zero-volume box
         iou = boxes_iou(AABB(box.min - m, box.max + m), mins - m, maxs + m)
         overlapping = iou > 0
         if not overlapping.any():
@@ -170,6 +187,10 @@ class Perception:
             heapq.heappush(obj.keyframes, cand)
         elif cand > obj.keyframes[0]:
             heapq.heapreplace(obj.keyframes, cand)
+
+    def keyframe_indices(self) -> set[int]:
+        """Frame indices some object currently holds as a key frame candidate."""
+        return {c.frame_index for o in self._objects.values() for c in o.keyframes}
 
     # -- results -------------------------------------------------------------------------
     def objects(self) -> list[TrackedObject]:

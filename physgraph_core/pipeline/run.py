@@ -1,19 +1,24 @@
-"""The whole method over one data source: perception -> reasoning -> graph.
+"""The whole method: perception -> reasoning -> graph, over a data source or a stream.
 
-Stages exchange the typed objects of ``physgraph_core.types``; backends come in
-already built (``Components``), so this module never knows which plugins run.
+``SceneGraphBuilder`` is the incremental form: feed frames one at a time from Python
+(``add_frame``), then ``finish()`` reasons about the mapped objects and returns the graph.
+``build_scene_graph`` runs the same builder over a ``DataSource``. Stages exchange the
+typed objects of ``physgraph_core.types``; backends come in already built
+(``Components``), so this module never knows which plugins run.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from ..errors import InputError
 from ..interfaces import DataSource, Detector, Embedder, MapBackend, PartSegmenter, Reasoner
-from ..types import SceneGraph
+from ..types import Frame, SceneGraph
 from .params import PipelineParams
 from .perception import Perception
 from .reasoning import reason_object
@@ -30,44 +35,100 @@ class Components:
     part_segmenter: PartSegmenter
     reasoner: Reasoner
 
+    def need_ground_truth_ids(self) -> bool:
+        """Whether a backend reads the frames' ground-truth id images (oracles do)."""
+        return any(getattr(c, "needs_ground_truth", False)
+                   for c in (self.detector, self.part_segmenter))
+
 
 def _progress(enabled: bool) -> Progress:
-    return Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                    TimeElapsedColumn(), disable=not enabled, transient=False)
+    return Progress(TextColumn("{task.description}"), BarColumn(),
+                    TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                    disable=not enabled, transient=False)
 
 
-def build_scene_graph(source: DataSource, components: Components, params: PipelineParams | None = None,
-                      progress: bool = True) -> SceneGraph:
-    """Run every stage; the graph's provenance records counts and stage times."""
-    params = params or PipelineParams()
-    up = np.asarray(getattr(source, "up", np.array([0.0, 0.0, 1.0])), dtype=np.float64)
-    perception = Perception(components.detector, components.embedder, components.map,
-                            params.association, params.keyframes)
-    timings: dict[str, float] = {}
-    with _progress(progress) as bar:
+class SceneGraphBuilder:
+    """Builds a scene graph from frames fed one at a time.
+
+    Reasoning needs each object's key frames again; with ``frame_lookup`` (a data
+    source's ``frame``) they are re-read at the end, else the builder keeps in memory
+    exactly the frames some object still holds as a key frame (at most ``count`` per
+    object), dropping the others as they are outranked.
+    """
+
+    def __init__(self, components: Components, params: PipelineParams | None = None,
+                 up: np.ndarray | tuple[float, float, float] = (0.0, 0.0, 1.0),
+                 frame_lookup: Callable[[int], Frame] | None = None) -> None:
+        self.components = components
+        self.params = params or PipelineParams()
+        self.up = np.asarray(up, dtype=np.float64)
+        self.perception = Perception(components.detector, components.embedder,
+                                     components.map, self.params.association,
+                                     self.params.keyframes)
+        self._lookup = frame_lookup
+        self._kept: dict[int, Frame] = {}
+        self._seen: set[int] = set()
+        self.timings: dict[str, float] = {"perception_s": 0.0}
+
+    def add_frame(self, frame: Frame) -> list[int]:
+        """Map one frame; returns the object id of each kept detection."""
+        if frame.index in self._seen:
+            raise InputError("frame index was already fed to this builder (key frames are "
+                             "looked up by index)", frame=frame.index)
+        self._seen.add(frame.index)
         t0 = time.perf_counter()
+        ids = self.perception.add_frame(frame)
+        if self._lookup is None:
+            self._kept[frame.index] = frame
+            referenced = self.perception.keyframe_indices()
+            for index in [i for i in self._kept if i not in referenced]:
+                del self._kept[index]
+        self.timings["perception_s"] += time.perf_counter() - t0
+        return ids
+
+    def _frame(self, index: int) -> Frame:
+        if self._lookup is not None:
+            return self._lookup(index)
+        return self._kept[index]
+
+    def finish(self, progress: bool = False) -> SceneGraph:
+        """Noise removal and post-merge, reasoning per object, relations: the graph."""
+        c, params = self.components, self.params
+        tracked = self.perception.objects()
+        t0 = time.perf_counter()
+        objects = []
+        with _progress(progress) as bar:
+            task = bar.add_task("physical reasoning", total=len(tracked))
+            for obj in tracked:
+                objects.append(reason_object(obj, self._frame, c.part_segmenter, c.reasoner,
+                                             self.up, params.mass))
+                bar.advance(task)
+        self.timings["reasoning_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        edges = object_edges(objects, c.reasoner, self.up)
+        self.timings["graph_s"] = time.perf_counter() - t0
+        provenance: dict[str, object] = {
+            "perception": asdict(self.perception.stats),
+            "timings": dict(self.timings),
+            "stage_seconds": dict(self.perception.stage_seconds),
+            "params": asdict(params),
+        }
+        return SceneGraph(objects, edges, provenance)
+
+
+def build_scene_graph(source: DataSource, components: Components,
+                      params: PipelineParams | None = None, progress: bool = True) -> SceneGraph:
+    """Run every stage over ``source``; the provenance records counts and stage times."""
+    up = np.asarray(getattr(source, "up", np.array([0.0, 0.0, 1.0])), dtype=np.float64)
+    if hasattr(source, "load_gt_ids"):  # skip decoding id images nobody reads
+        source.load_gt_ids = components.need_ground_truth_ids()
+    builder = SceneGraphBuilder(components, params, up, frame_lookup=source.frame)
+    with _progress(progress) as bar:
         task = bar.add_task("perception", total=len(source))
         for frame in source:
-            perception.add_frame(frame)
+            builder.add_frame(frame)
             bar.advance(task)
-        tracked = perception.objects()
-        timings["perception_s"] = time.perf_counter() - t0
+    return builder.finish(progress)
 
-        t0 = time.perf_counter()
-        task = bar.add_task("physical reasoning", total=len(tracked))
-        objects = []
-        for obj in tracked:
-            objects.append(reason_object(obj, source.frame, components.part_segmenter,
-                                         components.reasoner, up, params.mass))
-            bar.advance(task)
-        timings["reasoning_s"] = time.perf_counter() - t0
 
-    t0 = time.perf_counter()
-    edges = object_edges(objects, components.reasoner, up)
-    timings["graph_s"] = time.perf_counter() - t0
-    provenance: dict[str, object] = {
-        "perception": asdict(perception.stats),
-        "timings": timings,
-        "params": asdict(params),
-    }
-    return SceneGraph(objects, edges, provenance)
+__all__ = ["Components", "SceneGraphBuilder", "build_scene_graph"]

@@ -220,7 +220,12 @@ def check_detector(detector: Detector, frame: Frame | None = None, *, min_detect
                  f"not deterministic: detection {i} differs between two calls on the same frame")
     H, W = frame.depth.shape
     blank = empty_frame(W, H, index=frame.index)
-    blank = dataclasses.replace(blank, intrinsics=frame.intrinsics, pose=frame.pose.copy())
+    # The blank frame carries the same kinds of data as the real one (id images of zeros
+    # where the frame has ground truth), so an oracle sees "nothing here", not "no GT".
+    zeros = {f: np.zeros((H, W), np.int32) for f in ("gt_instances", "gt_parts")
+             if getattr(frame, f) is not None}
+    blank = dataclasses.replace(blank, intrinsics=frame.intrinsics, pose=frame.pose.copy(),
+                                **zeros)
     empty = _call(detector.detect, f"{where} (frame with no valid depth)", blank)
     _check_detections(empty, blank, f"{where} (frame with no valid depth)", box_tolerance)
     return dets

@@ -306,6 +306,9 @@ class PosedRGBDSource(DataSource):
         self.depth_trunc = float(depth_trunc)
         self._ids = select_frames(len(self._poses), stride, max_frames)
         self._up = np.asarray(up, dtype=np.float64)
+        # Decode the ground-truth id images too (the pipeline turns this off unless an
+        # oracle backend reads them: two PNG decodes per frame saved).
+        self.load_gt_ids = True
 
     @abstractmethod
     def paths(self, frame_id: int) -> FramePaths:
@@ -343,8 +346,9 @@ class PosedRGBDSource(DataSource):
         K = self._intrinsics
         rgb = read_rgb(p.rgb, fid, K)
         depth = read_depth(p.depth, fid, K, self.depth_scale, self.depth_trunc)
-        inst = read_ids(p.instances, fid, K, "instance") if p.instances else None
-        parts = read_ids(p.parts, fid, K, "part") if p.parts else None
+        gt = self.load_gt_ids
+        inst = read_ids(p.instances, fid, K, "instance") if gt and p.instances else None
+        parts = read_ids(p.parts, fid, K, "part") if gt and p.parts else None
         return Frame(index=index, rgb=rgb, depth=depth, intrinsics=K,
                      pose=self._poses[fid].copy(), source=str(p.rgb),
                      gt_instances=inst, gt_parts=parts)

@@ -1,0 +1,151 @@
+"""Perception at scale and in streams: the spatial index, the streaming builder, the
+oracle and baseline detectors, and lazy ground-truth ids."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from physgraph_core.pipeline.params import AssociationParams, PipelineParams
+from physgraph_core.pipeline.run import Components, SceneGraphBuilder, build_scene_graph
+from physgraph_core.pipeline.spatial_index import AABBGrid
+from physgraph_core.registry import load_registry
+from physgraph_core.scene_io import graph_to_dict, load_graph
+from physgraph_core.types import AABB
+from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
+
+
+def _box(lo, hi) -> AABB:
+    return AABB(np.asarray(lo, float), np.asarray(hi, float))
+
+
+def test_grid_query_is_a_superset_of_the_overlapping_boxes() -> None:
+    rng = np.random.default_rng(0)
+    grid = AABBGrid(0.5)
+    boxes = {}
+    for i in range(300):
+        lo = rng.uniform(-10, 10, 3)
+        boxes[i] = _box(lo, lo + rng.uniform(0.05, 1.5, 3))
+        grid.insert(i, boxes[i])
+    for _ in range(200):
+        lo = rng.uniform(-10, 10, 3)
+        q = _box(lo, lo + rng.uniform(0.05, 1.0, 3))
+        found = set(grid.query(q))
+        overlapping = {i for i, b in boxes.items()
+                       if np.all(b.min <= q.max) and np.all(q.min <= b.max)}
+        assert overlapping <= found
+        assert len(found) < 40  # only the neighbourhood, not the 300 boxes
+
+
+def test_grid_moves_and_removes_boxes() -> None:
+    grid = AABBGrid(1.0)
+    grid.insert(1, _box([0, 0, 0], [0.5, 0.5, 0.5]))
+    assert grid.query(_box([0.1, 0.1, 0.1], [0.2, 0.2, 0.2])) == [1]
+    grid.insert(1, _box([5, 5, 5], [5.5, 5.5, 5.5]))  # moved
+    assert grid.query(_box([0.1, 0.1, 0.1], [0.2, 0.2, 0.2])) == []
+    assert grid.query(_box([5.1, 5.1, 5.1], [5.2, 5.2, 5.2])) == [1]
+    grid.insert(2, _box([-1e4, -1e4, -1e4], [1e4, 1e4, 1e4]))  # too many cells: "large"
+    assert grid.query(_box([50, 50, 50], [51, 51, 51])) == [2]
+    grid.remove(1)
+    grid.remove(2)
+    assert len(grid) == 0 and grid.query(_box([5.1, 5.1, 5.1], [5.2, 5.2, 5.2])) == []
+
+
+def _components(detector: str = "geometric") -> Components:
+    reg = load_registry()
+    return Components(reg.create("detector", {"name": detector}),
+                      reg.create("embedder", {"name": "color_hist"}),
+                      reg.create("map", {"name": "gaussian"}),
+                      reg.create("part_segmenter", {"name": "geometric"}),
+                      reg.create("reasoner", {"name": "rules"}))
+
+
+def _comparable(graph) -> dict:
+    d = graph_to_dict(graph)
+    d.pop("provenance", None)
+    return d
+
+
+def test_index_gives_the_same_map_as_comparing_every_object(small_scene: Path) -> None:
+    """A grid cell bigger than the scene puts every object in one cell: brute force."""
+    src = SceneFolderSource(SceneFolderConfig(path=str(small_scene)))
+    a = build_scene_graph(src, _components(), PipelineParams(), progress=False)
+    brute = PipelineParams(association=AssociationParams(index_cell_m=1e3))
+    b = build_scene_graph(src, _components(), brute, progress=False)
+    assert _comparable(a) == _comparable(b)
+    assert a.objects
+
+
+def test_streaming_builder_equals_the_batch_run(small_scene: Path) -> None:
+    src = SceneFolderSource(SceneFolderConfig(path=str(small_scene)))
+    batch = build_scene_graph(src, _components(), PipelineParams(), progress=False)
+    builder = SceneGraphBuilder(_components(), PipelineParams(), up=src.up)  # no lookup
+    kept = []
+    for frame in src:  # frames arrive one at a time, as from a camera
+        builder.add_frame(frame)
+        kept.append(len(builder._kept))
+    stream = builder.finish()
+    assert _comparable(stream) == _comparable(batch)
+    n_objects = len(builder.perception._objects)
+    assert max(kept) <= 3 * n_objects  # only frames held as key frames stay in memory
+
+
+def test_streaming_builder_refuses_a_repeated_frame(small_scene: Path) -> None:
+    from physgraph_core.errors import InputError
+
+    src = SceneFolderSource(SceneFolderConfig(path=str(small_scene)))
+    builder = SceneGraphBuilder(_components())
+    builder.add_frame(src.frame(0))
+    builder.add_frame(src.frame(1))
+    with pytest.raises(InputError, match="frame 0"):
+        builder.add_frame(src.frame(0))
+
+
+def test_oracle_detects_every_visible_gt_object_with_its_label(small_scene: Path) -> None:
+    src = SceneFolderSource(SceneFolderConfig(path=str(small_scene)))
+    gt = load_graph(small_scene / "gt" / "scene_graph.json")
+    labels = {o.id: o.label for o in gt.objects}
+    oracle = load_registry().create("detector", {"name": "oracle", "min_pixels": 20})
+    frame = src.frame(2)
+    dets = oracle.detect(frame)
+    ids, counts = np.unique(frame.gt_instances[frame.gt_instances > 0], return_counts=True)
+    assert len(dets) == int((counts >= 20).sum()) > 0
+    for det in dets:
+        oid = int(np.unique(frame.gt_instances[det.mask])[0])
+        assert np.array_equal(det.mask, frame.gt_instances == oid)
+        assert det.label == labels[str(oid)]
+
+
+def test_oracle_run_turns_gt_ids_on_and_geometric_run_off(small_scene: Path) -> None:
+    src = SceneFolderSource(SceneFolderConfig(path=str(small_scene)))
+    graph = build_scene_graph(src, _components("oracle"), PipelineParams(), progress=False)
+    assert src.load_gt_ids and src.frame(0).gt_instances is not None
+    assert {o.label for o in graph.objects} >= {"cabinet", "table"}
+    build_scene_graph(src, _components("geometric"), PipelineParams(), progress=False)
+    assert not src.load_gt_ids and src.frame(0).gt_instances is None
+
+
+def test_connected_components_baseline_splits_at_depth_edges() -> None:
+    """Two boxes in front of a wall: three components, split exactly at the depth jumps;
+    where a box touches the wall with no jump it is merged (the baseline's weakness)."""
+    from physgraph_core.types import Frame, Intrinsics
+
+    K = Intrinsics(80, 60, 60.0, 60.0, 39.5, 29.5)
+    depth = np.full((60, 80), 3.0, np.float32)
+    depth[10:30, 10:30] = 1.5
+    depth[35:55, 45:75] = 2.0
+    depth[0:5, 0:80] = 0.0  # a band with no depth
+    frame = Frame(0, np.zeros((60, 80, 3), np.uint8), depth, K, np.eye(4))
+    det = load_registry().create("detector", {"name": "connected_components", "scale": 1.0})
+    dets = det.detect(frame)
+    assert len(dets) == 3
+    masks = np.stack([d.mask for d in dets])
+    assert masks.sum(axis=0).max() == 1  # disjoint
+    near = next(d for d in dets if d.mask[20, 20])
+    assert near.mask[12:28, 12:28].all() and not near.mask[40, 60] and not near.mask[2, 2]
+    touching = depth.copy()
+    touching[10:30, 10:30] = np.linspace(1.5, 3.0, 20)[None, :]  # a ramp into the wall
+    dets = det.detect(Frame(0, frame.rgb, touching, K, np.eye(4)))
+    assert len(dets) == 2
