@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import PhysGraphError
 
-USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval} ...
+USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench} ...
 
   run [OVERRIDES...] [-m]   compose conf/config.yaml with Hydra overrides and build a scene graph
   demo [--out DIR]          render the procedural demo scene and run the offline pipeline on it
@@ -16,6 +16,7 @@ USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval} ...
   make-scene --seed N --out DIR   compose and render a benchmark scene with full ground truth
   bench-data --suite {ci,full} --out DIR   write a fixed-seed benchmark suite of scenes
   eval RUN_DIR --gt SCENE_DIR     score a run against ground truth (metrics.json + tables)
+  bench --suite {ci,full} --out DIR   time, memory and accuracy per stage (bench.json)
 """
 
 # Subcommands that live in their own module: name -> module under physgraph_core.cli whose
@@ -24,6 +25,7 @@ MODULE_COMMANDS = {
     "make-scene": "scene_cmd",
     "bench-data": "scene_cmd",
     "eval": "eval_cmd",
+    "bench": "bench_cmd",
 }
 
 

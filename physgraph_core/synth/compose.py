@@ -70,6 +70,8 @@ class ComposeOptions:
     n_floor: tuple[int, int] = (1, 2)
     n_small: tuple[int, int] = (2, 5)
     half_open_probability: float = 0.4
+    room_half_x: tuple[float, float] = (2.2, 3.0)  # half extents of the room (m), seeded
+    room_half_y: tuple[float, float] = (1.9, 2.6)
     min_visible_frames: int = 3  # objects seen in fewer of 24 sampled frames are dropped
 
 
@@ -306,7 +308,8 @@ def _compose_once(seed: int, attempt: int, entries: list[AssetEntry], options: C
     picks = {p: _choose(groups[p], rng, n[p], [e for e in req if e.placement == p])
              for p in groups}
 
-    room = _Room(half=np.array([rng.uniform(2.2, 3.0), rng.uniform(1.9, 2.6)]))
+    room = _Room(half=np.array([rng.uniform(*options.room_half_x),
+                                rng.uniform(*options.room_half_y)]))
     objects: list[PlacedObject] = []
     footprints: list[np.ndarray] = []
     relations: list[tuple[int, int, str]] = []
@@ -441,10 +444,13 @@ def visible_counts(spec: SceneSpec, samples: int = 24, min_pixels: int = 12) -> 
     return counts
 
 
+VISIBILITY_SAMPLES = 24  # frames rendered at 160x120 to decide what the camera sees
+
+
 def _drop_unseen(spec: SceneSpec, min_frames: int) -> SceneSpec:
     """The scene without objects seen in fewer than ``min_frames`` sampled frames (and
     without whatever stands on or in them)."""
-    samples = min(24, spec.n_frames)
+    samples = min(VISIBILITY_SAMPLES, spec.n_frames)
     counts = visible_counts(spec, samples)
     need = min(min_frames, max(1, samples // 8))  # short clips: seen once is enough
     keep = {oid for oid, c in counts.items() if c >= need}

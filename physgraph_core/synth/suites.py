@@ -38,16 +38,33 @@ class SceneRecipe:
     required: tuple[str, ...] = ()  # entry names that must appear
     assets: tuple[str, ...] = ()  # asset files (DATA_PREFIX-relative or absolute)
     procedural: bool = True
+    counts: tuple[int, int, int] | None = None  # wall, floor, small objects (None: seeded)
+    room: tuple[float, float] | None = None  # room half extents x, y in m (None: seeded)
+    min_visible_frames: int | None = None  # of 24 sampled frames (None: the default 3)
     generator_version: int = GENERATOR_VERSION
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
         d["required"], d["assets"] = list(self.required), list(self.assets)
+        for key in ("counts", "room", "min_visible_frames"):  # overrides: only when set
+            if d[key] is None:
+                del d[key]
+            elif isinstance(d[key], tuple):
+                d[key] = list(d[key])
         return d
 
     def options(self) -> ComposeOptions:
+        extra: dict[str, Any] = {}
+        if self.counts is not None:
+            w, f, n = self.counts
+            extra.update(n_wall=(w, w), n_floor=(f, f), n_small=(n, n))
+        if self.room is not None:
+            extra.update(room_half_x=(self.room[0], self.room[0]),
+                         room_half_y=(self.room[1], self.room[1]))
+        if self.min_visible_frames is not None:
+            extra["min_visible_frames"] = self.min_visible_frames
         return ComposeOptions(frames=self.frames, width=self.width, height=self.height,
-                              trajectory=self.trajectory)
+                              trajectory=self.trajectory, **extra)
 
 
 def resolve_asset(path: str) -> Path:
@@ -99,7 +116,18 @@ def _full() -> list[SceneRecipe]:
     return out
 
 
-SUITES = {"ci": _ci, "full": _full}
+def _scaling() -> list[SceneRecipe]:
+    """Two walk-throughs of equal length, one room with ~10 objects and one hall with
+    ~100, for the cost-per-frame-against-map-size figure of ``physgraph bench``."""
+    return [
+        SceneRecipe("scale_010", seed=3000, frames=200, trajectory="walk",
+                    counts=(5, 2, 6), room=(2.8, 2.4)),
+        SceneRecipe("scale_100", seed=3001, frames=200, trajectory="walk",
+                    counts=(46, 30, 70), room=(10.0, 8.5), min_visible_frames=1),
+    ]
+
+
+SUITES = {"ci": _ci, "full": _full, "scaling": _scaling}
 
 
 def suite_recipes(name: str) -> list[SceneRecipe]:

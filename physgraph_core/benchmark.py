@@ -1,0 +1,153 @@
+"""``physgraph bench``: how fast and how well the pipeline runs on the benchmark suites.
+
+Each (scene, detector) run goes through the same ``SceneGraphBuilder`` as ``physgraph
+run``, with the offline defaults for every other stage, and records per-stage time per
+frame (load, detect, embed, lift, associate), perception frames per second (loading
+included), reasoning time per object, peak resident memory, the objects mapped and the
+paper's metrics against the scene's ground truth. Runs go in a fresh process each
+(``isolate``) so the peak memory is that run's own. The ``scaling`` pair (a room with
+~10 objects, a hall with ~100) gives the cost per frame against map size.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import platform
+import resource
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DEFAULT_DETECTORS = ("geometric", "connected_components")
+STAGES = ("load", "detect", "embed", "lift", "associate")
+
+
+def _components(detector: str) -> Any:
+    from .pipeline.run import Components
+    from .registry import load_registry
+
+    reg = load_registry()
+    return Components(reg.create("detector", {"name": detector}, "detector"),
+                      reg.create("embedder", {"name": "color_hist"}, "embedder"),
+                      reg.create("map", {"name": "gaussian"}, "map"),
+                      reg.create("part_segmenter", {"name": "geometric"}, "part_segmenter"),
+                      reg.create("reasoner", {"name": "rules"}, "reasoner"))
+
+
+def run_scene(scene_dir: str, detector: str, reasoning: bool = True) -> dict[str, Any]:
+    """One benchmark run: timings, memory and metrics for ``detector`` on a scene."""
+    from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
+
+    from .metrics import evaluate
+    from .metrics.files import load_ground_truth
+    from .pipeline.run import SceneGraphBuilder
+    from .point_sets import graph_points
+
+    src = SceneFolderSource(SceneFolderConfig(path=scene_dir))
+    comps = _components(detector)
+    src.load_gt_ids = comps.need_ground_truth_ids()
+    builder = SceneGraphBuilder(comps, up=src.up, frame_lookup=src.frame)
+    load_s = 0.0
+    t0 = time.perf_counter()
+    for i in range(len(src)):
+        t = time.perf_counter()
+        frame = src.frame(i)
+        load_s += time.perf_counter() - t
+        builder.add_frame(frame)
+    perception_s = time.perf_counter() - t0
+    n = max(len(src), 1)
+    stage = {k: 1000.0 * v / n for k, v in builder.perception.stage_seconds.items()}
+    stage["load"] = 1000.0 * load_s / n
+    out: dict[str, Any] = {
+        "scene": Path(scene_dir).name, "detector": detector, "frames": len(src),
+        "fps": len(src) / perception_s if perception_s > 0 else None,
+        "perception_ms_per_frame": 1000.0 * perception_s / n,
+        "per_stage_ms": {k: round(stage.get(k, 0.0), 3) for k in STAGES},
+        "objects_mapped": len(builder.perception.objects()),
+    }
+    if reasoning:
+        graph = builder.finish()
+        n_obj = max(len(graph.objects), 1)
+        out["reasoning_ms_per_object"] = 1000.0 * builder.timings["reasoning_s"] / n_obj
+        truth = load_ground_truth(scene_dir)
+        m = evaluate(graph, truth.graph, graph_points(graph), truth.points)
+        out["objects_gt"] = m["objects"]["n_gt"]
+        out["metrics"] = {k: m[k] for k in ("objects", "segmentation", "mass", "articulation")
+                          if k in m}
+    out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return out
+
+
+def _isolated(scene_dir: str, detector: str, reasoning: bool) -> dict[str, Any]:
+    """``run_scene`` in a fresh process, so ``peak_rss_mb`` is that run's alone."""
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        return pool.apply(run_scene, (scene_dir, detector, reasoning))
+
+
+def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Suite-level figures: frame-weighted fps and stage times, peak memory, objects."""
+    frames = sum(r["frames"] for r in runs)
+    secs = sum(r["frames"] * r["perception_ms_per_frame"] / 1000.0 for r in runs)
+    stages = {k: sum(r["frames"] * r["per_stage_ms"][k] for r in runs) / max(frames, 1)
+              for k in STAGES}
+    out: dict[str, Any] = {
+        "fps": frames / secs if secs > 0 else None,
+        "peak_rss_mb": max((r["peak_rss_mb"] for r in runs), default=None),
+        "per_stage_ms": {k: round(v, 3) for k, v in stages.items()},
+        "objects": sum(r["objects_mapped"] for r in runs),
+        "frames": frames,
+    }
+    ious = [r["metrics"]["segmentation"]["instance_mean_iou"] for r in runs
+            if "segmentation" in r.get("metrics", {})]
+    if ious:
+        out["instance_iou"] = float(np.mean(ious))
+    return out
+
+
+def run_bench(suite: str, out: Path, data: Path | None = None,
+              detectors: Sequence[str] = DEFAULT_DETECTORS, scaling: bool = True,
+              isolate: bool = True, reasoning: bool = True, progress: bool = True
+              ) -> dict[str, Any]:
+    """Benchmark ``suite`` (made under ``data`` if missing) and write ``out/bench.json``."""
+    from .atomic import write_json
+    from .synth.suites import suite_recipes, write_suite
+
+    out = Path(out)
+    data = Path(data) if data is not None else out / "data"
+    run = _isolated if isolate else run_scene
+    write_suite(suite, data / suite, progress=progress)
+    runs: dict[str, list[dict[str, Any]]] = {d: [] for d in detectors}
+    for recipe in suite_recipes(suite):
+        for det in detectors:
+            if progress:
+                print(f"[bench] {recipe.name} detector={det}")
+            runs[det].append(run(str(data / suite / recipe.name), det, reasoning))
+    result: dict[str, Any] = {
+        "suite": suite,
+        "machine": {"cpus": multiprocessing.cpu_count(), "platform": platform.platform(),
+                    "python": platform.python_version()},
+        **summarise(runs[detectors[0]]),
+        "detectors": {d: {**summarise(r), "scenes": r} for d, r in runs.items()},
+    }
+    if scaling:
+        write_suite("scaling", data / "scaling", progress=progress)
+        rows = [run(str(data / "scaling" / r.name), detectors[0], False)
+                for r in suite_recipes("scaling")]
+        small, large = rows[0], rows[-1]
+        result["scaling"] = {
+            "scenes": rows,
+            "objects": [r["objects_mapped"] for r in rows],
+            "ms_per_frame": [r["perception_ms_per_frame"] for r in rows],
+            "associate_ms_per_frame": [r["per_stage_ms"]["associate"] for r in rows],
+            "ratio_large_to_small": large["perception_ms_per_frame"]
+            / small["perception_ms_per_frame"],
+        }
+    write_json(out / "bench.json", result)
+    return result
+
+
+__all__ = ["DEFAULT_DETECTORS", "STAGES", "run_bench", "run_scene", "summarise"]

@@ -1,0 +1,70 @@
+"""``physgraph bench --suite ci|full --out DIR``: speed, memory and accuracy per stage."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+
+def _table(result: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..benchmark import STAGES
+
+    console = Console(width=160)
+    t = Table(title=f"physgraph bench --suite {result['suite']} "
+                    f"({result['machine']['cpus']} CPUs)")
+    for col in ("detector", "scenes", "frames", "fps", *[f"{s} ms" for s in STAGES],
+                "peak MB", "objects", "instance IoU %"):
+        t.add_column(col, justify="right")
+    for det, d in result["detectors"].items():
+        iou = d.get("instance_iou")
+        t.add_row(det, str(len(d["scenes"])), str(d["frames"]), f"{d['fps']:.2f}",
+                  *[f"{d['per_stage_ms'][s]:.1f}" for s in STAGES], f"{d['peak_rss_mb']:.0f}",
+                  str(d["objects"]), "-" if iou is None else f"{100 * iou:.1f}")
+    console.print(t)
+    scenes = Table(title="per scene")
+    for col in ("scene", "detector", "fps", "objects mapped / GT", "instance IoU %",
+                "reasoning ms/object"):
+        scenes.add_column(col, justify="right")
+    for det, d in result["detectors"].items():
+        for r in d["scenes"]:
+            seg = r.get("metrics", {}).get("segmentation", {})
+            iou = seg.get("instance_mean_iou")
+            rms = r.get("reasoning_ms_per_object")
+            scenes.add_row(r["scene"], det, f"{r['fps']:.2f}",
+                           f"{r['objects_mapped']} / {r.get('objects_gt', '-')}",
+                           "-" if iou is None else f"{100 * iou:.1f}",
+                           "-" if rms is None else f"{rms:.0f}")
+    console.print(scenes)
+    if "scaling" in result:
+        s = result["scaling"]
+        console.print(f"cost per frame: {s['ms_per_frame'][0]:.1f} ms with {s['objects'][0]} "
+                      f"objects, {s['ms_per_frame'][-1]:.1f} ms with {s['objects'][-1]} "
+                      f"(ratio {s['ratio_large_to_small']:.2f}); association "
+                      f"{s['associate_ms_per_frame'][0]:.2f} -> "
+                      f"{s['associate_ms_per_frame'][-1]:.2f} ms")
+
+
+def main(cmd: str, argv: list[str]) -> int:
+    from ..benchmark import DEFAULT_DETECTORS, run_bench
+
+    ap = argparse.ArgumentParser(prog="physgraph bench", description=__doc__)
+    ap.add_argument("--suite", choices=("ci", "full"), required=True)
+    ap.add_argument("--out", type=Path, required=True, help="folder for bench.json")
+    ap.add_argument("--data", type=Path, default=None,
+                    help="where the suites are (made there if missing; default OUT/data)")
+    ap.add_argument("--detectors", nargs="+", default=list(DEFAULT_DETECTORS))
+    ap.add_argument("--no-scaling", action="store_true", help="skip the 10-vs-100-object pair")
+    ap.add_argument("--no-reasoning", action="store_true", help="perception only")
+    ap.add_argument("--no-isolate", action="store_true",
+                    help="run in this process (faster; peak memory then covers all runs)")
+    args = ap.parse_args(argv)
+    result = run_bench(args.suite, args.out, args.data, args.detectors,
+                       scaling=not args.no_scaling, isolate=not args.no_isolate,
+                       reasoning=not args.no_reasoning)
+    _table(result)
+    print(f"wrote {args.out / 'bench.json'}")
+    return 0
