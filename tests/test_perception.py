@@ -149,3 +149,51 @@ def test_connected_components_baseline_splits_at_depth_edges() -> None:
     touching[10:30, 10:30] = np.linspace(1.5, 3.0, 20)[None, :]  # a ramp into the wall
     dets = det.detect(Frame(0, frame.rgb, touching, K, np.eye(4)))
     assert len(dets) == 2
+
+
+def test_bad_frames_are_handled_and_counted(small_scene: Path) -> None:
+    """NaN and negative depth, a frame with no depth at all, a one-pixel mask and a pose
+    jump: the stream goes on, and each is counted in the perception stats."""
+    import dataclasses
+
+    from physgraph_core.interfaces import Detector
+    from physgraph_core.pipeline.perception import Perception
+    from physgraph_core.types import Detection
+
+    class PlusOnePixel(Detector):
+        def __init__(self, inner: Detector) -> None:
+            self.inner = inner
+
+        def detect(self, frame):  # type: ignore[no-untyped-def]
+            found = self.inner.detect(frame)
+            if not found:
+                return []
+            dots = np.zeros(frame.depth.shape, bool)
+            dots[5, 5] = True
+            return [*found, Detection(dots, "dot", 0.9, Detection.box_of(dots))]
+
+    src = SceneFolderSource(SceneFolderConfig(path=str(small_scene)))
+    reg = load_registry()
+    p = Perception(PlusOnePixel(reg.create("detector", {"name": "geometric"})),
+                   reg.create("embedder", {"name": "color_hist"}),
+                   reg.create("map", {"name": "gaussian"}))
+    frames = [src.frame(i) for i in range(len(src))]
+    holes = frames[1].depth.copy()
+    holes[:, :40] = np.nan
+    holes[:10] = -1.0
+    frames[1] = dataclasses.replace(frames[1], depth=holes)
+    frames[2] = dataclasses.replace(frames[2], depth=np.zeros_like(frames[2].depth))
+    jumped = frames[4].pose.copy()
+    jumped[:3, 3] += [3.0, 0.0, 0.0]
+    frames[4] = dataclasses.replace(frames[4], pose=jumped)
+    for f in frames:
+        p.add_frame(f)
+    s = p.stats
+    assert s.frames == len(frames)
+    assert s.frames_with_invalid_depth == 1
+    assert s.frames_without_detections >= 1  # the frame with no depth
+    assert s.dropped_few_points >= len(frames) - 2  # the one-pixel masks
+    assert s.pose_jumps == 2  # into the jumped pose and back out of it
+    assert p.objects()
+    for obj in p.objects():
+        assert np.isfinite(obj.gaussians.means).all()

@@ -18,6 +18,8 @@ class AssociationParams:
     merge_overlap: float = 0.7  # post-merge: AABB overlap ratio of the smaller object ...
     merge_cosine: float = 0.8  # ... and feature cosine above which duplicates merge
     index_cell_m: float = 0.5  # grid cell of the spatial index over object boxes (metres)
+    pose_jump_m: float = 1.0  # camera steps larger than this between frames are counted ...
+    pose_jump_deg: float = 45.0  # ... as are turns larger than this (perception.pose_jumps)
 
 
 @dataclass

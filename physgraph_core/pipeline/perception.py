@@ -63,6 +63,8 @@ class PerceptionStats:
     merges: int = 0
     removed_noise: int = 0
     post_merged: int = 0
+    frames_with_invalid_depth: int = 0  # NaN / inf / negative depth values (treated as holes)
+    pose_jumps: int = 0  # camera moved farther than a handheld scan can between two frames
 
 
 def cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -102,12 +104,14 @@ class Perception:
         self.stage_seconds: dict[str, float] = defaultdict(float)  # detect, embed, lift, associate
         self._objects: dict[int, TrackedObject] = {}
         self._index = AABBGrid(self.assoc.index_cell_m)
+        self._last_pose: np.ndarray | None = None
         self._next_id = 1
 
     # -- streaming -----------------------------------------------------------------------
     def add_frame(self, frame: Frame) -> list[int]:
         """Detect and associate one frame; return the object id of each kept detection."""
         self.stats.frames += 1
+        self._check_input(frame)
         clock = self.stage_seconds
         t0 = time.perf_counter()
         detections = self.detector.detect(frame)
@@ -132,6 +136,22 @@ class Perception:
             assigned.append(self._associate(frame, det, feat, g))
             clock["associate"] += time.perf_counter() - t4
         return assigned
+
+    def _check_input(self, frame: Frame) -> None:
+        """Count what a frame gets wrong; nothing here stops the run: invalid depth is
+        a hole (the lift keeps finite depth > 0 only), and after a pose jump association
+        still works in the world frame, but the jump is worth reporting."""
+        d = frame.depth
+        if not np.all(np.isfinite(d)) or (d < 0).any():
+            self.stats.frames_with_invalid_depth += 1
+        prev = self._last_pose
+        if prev is not None:
+            step = float(np.linalg.norm(frame.pose[:3, 3] - prev[:3, 3]))
+            cos = (np.trace(prev[:3, :3].T @ frame.pose[:3, :3]) - 1.0) / 2.0
+            angle = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+            if step > self.assoc.pose_jump_m or angle > self.assoc.pose_jump_deg:
+                self.stats.pose_jumps += 1
+        self._last_pose = frame.pose
 
     def _associate(self, frame: Frame, det: Detection, feat: np.ndarray, g: Gaussians) -> int:
         box = self.map.aabb(g)
