@@ -1,8 +1,8 @@
 """Offline visual embedder: a hue-saturation histogram by Masked Average Pooling.
 
-Each pixel gets a soft one-hot code over hue x saturation bins (grey pixels go to
-value bins, so white, grey and black stay apart); MAP of those unit codes over a mask
-is a colour histogram, L2-normalised. Robust to shading, needs no weights.
+Each pixel gets a one-hot code over hue x saturation bins (grey pixels go to value
+bins, so white, grey and black stay apart); MAP of those unit codes over a mask is a
+colour histogram, L2-normalised, computed directly as one (``code_histograms``). Robust to shading, needs no weights.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from physgraph_core.interfaces import Embedder, PluginConfig
-from physgraph_core.pipeline.features import masked_average_pool
+from physgraph_core.pipeline.features import code_histograms
 from physgraph_core.types import Detection, Frame
 
 
@@ -36,8 +36,8 @@ class ColorHistEmbedder(Embedder):
     def dim(self) -> int:
         return self.cfg.hue_bins * self.cfg.sat_bins + self.cfg.grey_bins
 
-    def feature_map(self, rgb: np.ndarray) -> np.ndarray:
-        """(h, w, dim) one-hot colour codes."""
+    def codes(self, rgb: np.ndarray) -> np.ndarray:
+        """(h, w) int colour code of each pixel at the working resolution."""
         c = self.cfg
         small = cv2.resize(rgb, None, fx=c.scale, fy=c.scale, interpolation=cv2.INTER_AREA)
         hsv = cv2.cvtColor(small, cv2.COLOR_RGB2HSV_FULL).astype(np.float32) / 255.0
@@ -48,16 +48,19 @@ class ColorHistEmbedder(Embedder):
         code = hue_bin * c.sat_bins + sat_bin
         grey = s < c.grey_saturation
         grey_bin = np.minimum((v * c.grey_bins).astype(int), c.grey_bins - 1)
-        code = np.where(grey, c.hue_bins * c.sat_bins + grey_bin, code)
-        fmap = np.zeros(small.shape[:2] + (self.dim,), np.float32)
+        return np.where(grey, c.hue_bins * c.sat_bins + grey_bin, code)
+
+    def feature_map(self, rgb: np.ndarray) -> np.ndarray:
+        """(h, w, dim) one-hot colour codes."""
+        code = self.codes(rgb)
+        fmap = np.zeros(code.shape + (self.dim,), np.float32)
         np.put_along_axis(fmap, code[..., None], 1.0, axis=2)
         return fmap
 
     def embed(self, frame: Frame, detections: list[Detection]) -> np.ndarray:
         if not detections:
             return np.zeros((0, self.dim), np.float32)
-        fmap = self.feature_map(frame.rgb)
-        return masked_average_pool(fmap, [d.mask for d in detections])
+        return code_histograms(self.codes(frame.rgb), self.dim, [d.mask for d in detections])
 
 
 def register(registry) -> None:  # type: ignore[no-untyped-def]
