@@ -5,6 +5,16 @@ from physgraph_core.hookspecs import hookimpl
 
 @hookimpl
 def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
-    from . import geometric
+    from . import connected_components, geometric, oracle
 
     geometric.register(registry)
+    oracle.register(registry)
+    connected_components.register(registry)
+
+    from . import onnx_detector
+
+    onnx_detector.register(registry)
+
+    from . import yolo_world  # ultralytics is imported only when the detector is built
+
+    yolo_world.register(registry)
