@@ -8,3 +8,12 @@ def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
     from . import color_hist
 
     color_hist.register(registry)
+
+    from . import clip, combined, dino, visual
+
+    for module in (dino, clip, visual, combined):
+        module.register(registry)
+
+    from . import onnx_embedder
+
+    onnx_embedder.register(registry)
