@@ -73,10 +73,10 @@ class GeometricDetector(Detector):
         searched = np.zeros(n_valid, bool)
         structure = np.zeros(n_valid, bool)
         for _ in range(c.max_planes):
-            cand = np.nonzero(~searched)[0]
+            cand = np.flatnonzero(~searched)
             if len(cand) < c.plane_min_fraction * n_valid:
                 break
-            plane = _ransac_plane(pts[cand], c.plane_tolerance, c.ransac_iterations, rng)
+            plane = _ransac_plane(pts, c.plane_tolerance, c.ransac_iterations, rng, cand)
             if plane is None:
                 break
             normal, d = plane
@@ -176,12 +176,18 @@ class GeometricDetector(Detector):
         return out
 
 
-def _ransac_plane(pts: np.ndarray, tol: float, iters: int,
-                  rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
-    """The plane with most inliers among random 3-point hypotheses, refit by SVD."""
-    if len(pts) < 3:
+RANSAC_SAMPLE = 2000  # points each plane hypothesis is scored on
+
+
+def _ransac_plane(pts: np.ndarray, tol: float, iters: int, rng: np.random.Generator,
+                  candidates: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The plane with most inliers among random 3-point hypotheses over
+    ``pts[candidates]``, refit by SVD."""
+    if len(candidates) < 3:
         return None
-    sub = pts[rng.choice(len(pts), size=min(len(pts), 3000), replace=False)]
+    # A subsample drawn with replacement: without it the draw permutes all the points.
+    sub = pts[candidates[rng.integers(0, len(candidates), size=min(len(candidates),
+                                                                   RANSAC_SAMPLE))]]
     tri = sub[rng.integers(0, len(sub), size=(iters, 3))]
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     norm = np.linalg.norm(normals, axis=1)
@@ -190,7 +196,8 @@ def _ransac_plane(pts: np.ndarray, tol: float, iters: int,
         return None
     normals = normals[ok] / norm[ok, None]
     ds = -np.einsum("ij,ij->i", normals, tri[ok, 0])
-    counts = (np.abs(sub @ normals.T + ds) < tol).sum(axis=0)
+    dist = sub.astype(np.float32) @ normals.T.astype(np.float32) + ds.astype(np.float32)
+    counts = (np.abs(dist) < tol).sum(axis=0)
     best = int(np.argmax(counts))
     inl = sub[np.abs(sub @ normals[best] + ds[best]) < tol]
     centroid = inl.mean(axis=0)

@@ -107,7 +107,7 @@ class GaussianMap(MapBackend):
         feat = np.asarray(feature, np.float32).reshape(-1)
         if len(pts) == 0:
             return empty_gaussians(len(feat))
-        covs, confidence = lift_covariances(pts, cam, z, frame, c)
+        covs, confidence = lift_covariances(pts, cam, z, frame, c, valid)
         opac = c.opacity * (c.min_confidence + (1.0 - c.min_confidence) * confidence)
         g = Gaussians(
             pts.astype(np.float32),
@@ -133,7 +133,8 @@ class GaussianMap(MapBackend):
 
 
 def lift_covariances(pts: np.ndarray, cam: np.ndarray, z: np.ndarray, frame: Frame,
-                     c: GaussianMapConfig) -> tuple[np.ndarray, np.ndarray]:
+                     c: GaussianMapConfig, valid: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """World covariances (N, 3, 3) of the module docstring's formula, and the confidence
     ``|n . d|`` (N,) of each pixel (0 without a neighbourhood; 1 when ``neighbours=0``)."""
     K, R = frame.intrinsics, np.asarray(frame.pose, np.float64)[:3, :3]
@@ -146,7 +147,11 @@ def lift_covariances(pts: np.ndarray, cam: np.ndarray, z: np.ndarray, frame: Fra
     lateral = (s_lat**2)[:, None, None] * (np.eye(3) - dd)
     confidence = np.full(len(pts), 1.0 if c.neighbours == 0 else 0.0)
     if c.neighbours > 0 and len(pts) >= 3:
-        nb_cov, normal, ok = neighbour_covariances(pts, c.neighbours, 3.0 * spacing)
+        if valid is not None:  # pixel-grid neighbours: no KD-tree needed
+            nb_cov, normal, ok = grid_neighbour_covariances(pts, valid, c.neighbours,
+                                                            3.0 * spacing)
+        else:
+            nb_cov, normal, ok = neighbour_covariances(pts, c.neighbours, 3.0 * spacing)
         w = np.where(ok, c.neighbour_weight, 0.0)[:, None, None]
         c_k = 0.25 / grid_patch_variance(c.neighbours)
         lateral = (1.0 - w) * lateral + w * c_k * nb_cov
@@ -249,6 +254,58 @@ def neighbour_covariances(points: np.ndarray, k: int, radius: np.ndarray
     mean = (P * w[..., None]).sum(axis=1) / np.maximum(cnt, 1)[:, None]
     Q = (P - mean[:, None]) * w[..., None]
     cov = np.einsum("nki,nkj->nij", Q, Q) / np.maximum(cnt, 1)[:, None, None]
+    ok = cnt >= 3
+    cov[~ok] = 0.0
+    _, vecs = np.linalg.eigh(cov)
+    normal = vecs[:, :, 0]
+    normal[~ok] = 0.0
+    return cov, normal, ok
+
+
+def grid_neighbour_covariances(points: np.ndarray, valid: np.ndarray, k: int,
+                               radius: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``neighbour_covariances`` with the neighbours taken on the pixel grid.
+
+    ``points`` are the back-projections of the true pixels of ``valid`` in row-major
+    order (as ``masked_points`` returns them). The neighbourhood of a pixel is the
+    (2r+1)² window around it with r the smallest radius holding ``k`` neighbours (r = 1
+    for k <= 8: the 8 nearest grid points, as on the KD-tree's regular grid), restricted
+    to points within ``radius`` in 3D, so depth edges still cut it. Linear in the pixels:
+    no tree to build.
+    """
+    n = len(points)
+    r = 1
+    while (2 * r + 1) ** 2 - 1 < k:
+        r += 1
+    ys, xs = np.nonzero(valid)
+    y0, x0 = ys.min(), xs.min()
+    h, w = ys.max() - y0 + 1, xs.max() - x0 + 1
+    grid = np.zeros((h + 2 * r, w + 2 * r, 3))
+    occupied = np.zeros((h + 2 * r, w + 2 * r), bool)
+    gy, gx = ys - y0 + r, xs - x0 + r
+    grid[gy, gx] = points
+    occupied[gy, gx] = True
+    r2 = radius**2
+    cnt = np.zeros(n)
+    s1 = np.zeros((n, 3))
+    s2 = np.zeros((n, 6))  # xx, yy, zz, xy, xz, yz
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            q = grid[gy + dy, gx + dx] - points  # relative: well conditioned moments
+            m = occupied[gy + dy, gx + dx] & ((q * q).sum(axis=1) <= r2)
+            q[~m] = 0.0
+            cnt += m
+            s1 += q
+            s2 += np.concatenate([q * q, q[:, [0, 0, 1]] * q[:, [1, 2, 2]]], axis=1)
+    c = np.maximum(cnt, 1)
+    mean = s1 / c[:, None]
+    m2 = s2 / c[:, None] - np.concatenate([mean * mean, mean[:, [0, 0, 1]] * mean[:, [1, 2, 2]]],
+                                          axis=1)
+    cov = np.empty((n, 3, 3))
+    cov[:, 0, 0], cov[:, 1, 1], cov[:, 2, 2] = m2[:, 0], m2[:, 1], m2[:, 2]
+    cov[:, 0, 1] = cov[:, 1, 0] = m2[:, 3]
+    cov[:, 0, 2] = cov[:, 2, 0] = m2[:, 4]
+    cov[:, 1, 2] = cov[:, 2, 1] = m2[:, 5]
     ok = cnt >= 3
     cov[~ok] = 0.0
     _, vecs = np.linalg.eigh(cov)
