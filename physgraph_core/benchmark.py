@@ -21,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
-DEFAULT_DETECTORS = ("geometric", "connected_components")
+DEFAULT_DETECTORS = ("geometric",)
+BASELINE = ("geometric", "connected_components")  # compared on instance IoU
+BASELINE_STRIDE = 5  # every 5th frame: the baseline's whole-room masks are slow to map
 STAGES = ("load", "detect", "embed", "lift", "associate")
 
 
@@ -37,8 +39,10 @@ def _components(detector: str) -> Any:
                       reg.create("reasoner", {"name": "rules"}, "reasoner"))
 
 
-def run_scene(scene_dir: str, detector: str, reasoning: bool = True) -> dict[str, Any]:
-    """One benchmark run: timings, memory and metrics for ``detector`` on a scene."""
+def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int = 1
+              ) -> dict[str, Any]:
+    """One benchmark run: timings, memory and metrics for ``detector`` on a scene (every
+    ``stride``-th frame)."""
     from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
 
     from .metrics import evaluate
@@ -46,7 +50,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True) -> dict[str
     from .pipeline.run import SceneGraphBuilder
     from .point_sets import graph_points
 
-    src = SceneFolderSource(SceneFolderConfig(path=scene_dir))
+    src = SceneFolderSource(SceneFolderConfig(path=scene_dir, stride=stride))
     comps = _components(detector)
     src.load_gt_ids = comps.need_ground_truth_ids()
     builder = SceneGraphBuilder(comps, up=src.up, frame_lookup=src.frame)
@@ -63,6 +67,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True) -> dict[str
     stage["load"] = 1000.0 * load_s / n
     out: dict[str, Any] = {
         "scene": Path(scene_dir).name, "detector": detector, "frames": len(src),
+        "stride": stride,
         "fps": len(src) / perception_s if perception_s > 0 else None,
         "perception_ms_per_frame": 1000.0 * perception_s / n,
         "per_stage_ms": {k: round(stage.get(k, 0.0), 3) for k in STAGES},
@@ -81,11 +86,12 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True) -> dict[str
     return out
 
 
-def _isolated(scene_dir: str, detector: str, reasoning: bool) -> dict[str, Any]:
+def _isolated(scene_dir: str, detector: str, reasoning: bool, stride: int = 1
+              ) -> dict[str, Any]:
     """``run_scene`` in a fresh process, so ``peak_rss_mb`` is that run's alone."""
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(1) as pool:
-        return pool.apply(run_scene, (scene_dir, detector, reasoning))
+        return pool.apply(run_scene, (scene_dir, detector, reasoning, stride))
 
 
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -110,9 +116,14 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 def run_bench(suite: str, out: Path, data: Path | None = None,
               detectors: Sequence[str] = DEFAULT_DETECTORS, scaling: bool = True,
-              isolate: bool = True, reasoning: bool = True, progress: bool = True
+              isolate: bool = True, reasoning: bool = True, progress: bool = True,
+              baseline: Sequence[str] = BASELINE, baseline_stride: int = BASELINE_STRIDE
               ) -> dict[str, Any]:
-    """Benchmark ``suite`` (made under ``data`` if missing) and write ``out/bench.json``."""
+    """Benchmark ``suite`` (made under ``data`` if missing) and write ``out/bench.json``.
+
+    ``detectors`` run on every frame (timings, memory, metrics); the ``baseline``
+    detectors run on every ``baseline_stride``-th frame for the class-agnostic instance
+    IoU comparison (``geometric`` against plain connected components)."""
     from .atomic import write_json
     from .synth.suites import suite_recipes, write_suite
 
@@ -125,7 +136,7 @@ def run_bench(suite: str, out: Path, data: Path | None = None,
         for det in detectors:
             if progress:
                 print(f"[bench] {recipe.name} detector={det}")
-            runs[det].append(run(str(data / suite / recipe.name), det, reasoning))
+            runs[det].append(run(str(data / suite / recipe.name), det, reasoning, 1))
     result: dict[str, Any] = {
         "suite": suite,
         "machine": {"cpus": multiprocessing.cpu_count(), "platform": platform.platform(),
@@ -133,9 +144,24 @@ def run_bench(suite: str, out: Path, data: Path | None = None,
         **summarise(runs[detectors[0]]),
         "detectors": {d: {**summarise(r), "scenes": r} for d, r in runs.items()},
     }
+    if baseline:
+        comp: dict[str, list[dict[str, Any]]] = {d: [] for d in baseline}
+        for recipe in suite_recipes(suite):
+            for det in baseline:
+                if progress:
+                    print(f"[bench] {recipe.name} detector={det} stride={baseline_stride}")
+                comp[det].append(run(str(data / suite / recipe.name), det, True,
+                                     baseline_stride))
+        result["baseline"] = {
+            "stride": baseline_stride,
+            "instance_iou": {d: summarise(r).get("instance_iou") for d, r in comp.items()},
+            "per_scene": {d: [r["metrics"].get("segmentation", {}).get("instance_mean_iou")
+                              for r in rows] for d, rows in comp.items()},
+            "scenes": [r.name for r in suite_recipes(suite)],
+        }
     if scaling:
         write_suite("scaling", data / "scaling", progress=progress)
-        rows = [run(str(data / "scaling" / r.name), detectors[0], False)
+        rows = [run(str(data / "scaling" / r.name), detectors[0], False, 1)
                 for r in suite_recipes("scaling")]
         small, large = rows[0], rows[-1]
         result["scaling"] = {
@@ -150,4 +176,4 @@ def run_bench(suite: str, out: Path, data: Path | None = None,
     return result
 
 
-__all__ = ["DEFAULT_DETECTORS", "STAGES", "run_bench", "run_scene", "summarise"]
+__all__ = ["BASELINE", "BASELINE_STRIDE", "DEFAULT_DETECTORS", "STAGES", "run_bench", "run_scene", "summarise"]

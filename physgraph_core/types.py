@@ -69,12 +69,17 @@ class Frame:
 
 @dataclass
 class Detection:
-    """One instance mask in one frame."""
+    """One instance mask in one frame.
+
+    ``track_id``: an identity a detector knows across frames (an oracle's ground-truth
+    id, a tracker's track); association never merges detections of different track ids.
+    """
 
     mask: np.ndarray
     label: str
     score: float
     box: tuple[int, int, int, int]  # x0, y0, x1, y1 (inclusive-exclusive pixels)
+    track_id: int | None = None
 
     @property
     def area(self) -> int:

@@ -197,3 +197,38 @@ def test_bad_frames_are_handled_and_counted(small_scene: Path) -> None:
     assert p.objects()
     for obj in p.objects():
         assert np.isfinite(obj.gaussians.means).all()
+
+
+def test_track_ids_keep_touching_look_alike_objects_apart() -> None:
+    """Two same-coloured boxes side by side overlap in space and look alike, so feature
+    association fuses them; with different track ids (an oracle's) it never does."""
+    from physgraph_core.interfaces import Detector
+    from physgraph_core.pipeline.perception import Perception
+    from physgraph_core.types import Detection, Frame, Intrinsics
+
+    K = Intrinsics(60, 40, 50.0, 50.0, 29.5, 19.5)
+
+    class Two(Detector):
+        def __init__(self, tracks: bool) -> None:
+            self.tracks = tracks
+
+        def detect(self, frame):  # type: ignore[no-untyped-def]
+            a = np.zeros((40, 60), bool)
+            a[10:30, 5:30] = True
+            b = np.zeros((40, 60), bool)
+            b[10:30, 30:55] = True
+            return [Detection(m, "box", 0.9, Detection.box_of(m), (i + 1) if self.tracks else None)
+                    for i, m in enumerate((a, b))]
+
+    reg = load_registry()
+    counts = {}
+    for tracks in (False, True):
+        p = Perception(Two(tracks), reg.create("embedder", {"name": "color_hist"}),
+                       reg.create("map", {"name": "gaussian", "stride": 1}),
+                       AssociationParams(box_margin=0.05))
+        for i in range(3):
+            frame = Frame(i, np.full((40, 60, 3), 90, np.uint8),
+                          np.full((40, 60), 2.0, np.float32), K, np.eye(4))
+            p.add_frame(frame)
+        counts[tracks] = len(p.objects())
+    assert counts == {False: 1, True: 2}

@@ -39,6 +39,11 @@ def _table(result: dict[str, Any]) -> None:
                            "-" if iou is None else f"{100 * iou:.1f}",
                            "-" if rms is None else f"{rms:.0f}")
     console.print(scenes)
+    if "baseline" in result:
+        b = result["baseline"]
+        line = ", ".join(f"{d} {100 * v:.1f} %" if v is not None else f"{d} -"
+                         for d, v in b["instance_iou"].items())
+        console.print(f"class-agnostic instance IoU (every {b['stride']}th frame): {line}")
     if "scaling" in result:
         s = result["scaling"]
         console.print(f"cost per frame: {s['ms_per_frame'][0]:.1f} ms with {s['objects'][0]} "
@@ -49,7 +54,7 @@ def _table(result: dict[str, Any]) -> None:
 
 
 def main(cmd: str, argv: list[str]) -> int:
-    from ..benchmark import DEFAULT_DETECTORS, run_bench
+    from ..benchmark import BASELINE, BASELINE_STRIDE, DEFAULT_DETECTORS, run_bench
 
     ap = argparse.ArgumentParser(prog="physgraph bench", description=__doc__)
     ap.add_argument("--suite", choices=("ci", "full"), required=True)
@@ -58,13 +63,17 @@ def main(cmd: str, argv: list[str]) -> int:
                     help="where the suites are (made there if missing; default OUT/data)")
     ap.add_argument("--detectors", nargs="+", default=list(DEFAULT_DETECTORS))
     ap.add_argument("--no-scaling", action="store_true", help="skip the 10-vs-100-object pair")
+    ap.add_argument("--baseline", nargs="*", default=list(BASELINE),
+                    help="detectors compared on instance IoU (empty: skip)")
+    ap.add_argument("--baseline-stride", type=int, default=BASELINE_STRIDE)
     ap.add_argument("--no-reasoning", action="store_true", help="perception only")
     ap.add_argument("--no-isolate", action="store_true",
                     help="run in this process (faster; peak memory then covers all runs)")
     args = ap.parse_args(argv)
     result = run_bench(args.suite, args.out, args.data, args.detectors,
                        scaling=not args.no_scaling, isolate=not args.no_isolate,
-                       reasoning=not args.no_reasoning)
+                       reasoning=not args.no_reasoning, baseline=args.baseline,
+                       baseline_stride=args.baseline_stride)
     _table(result)
     print(f"wrote {args.out / 'bench.json'}")
     return 0

@@ -44,6 +44,7 @@ class TrackedObject:
     aabb: AABB
     n_detections: int = 1
     labels: Counter[str] = field(default_factory=Counter)
+    track_ids: set[int] = field(default_factory=set)  # detector identities merged in
     keyframes: list[KeyframeCandidate] = field(default_factory=list)  # min-heap by area
 
     @property
@@ -82,6 +83,15 @@ def boxes_iou(box: AABB, mins: np.ndarray, maxs: np.ndarray) -> np.ndarray:
     vol = np.prod(np.clip(maxs - mins, 0.0, None), axis=1)
     union = vol + box.volume - inter
     return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+def _compatible(tracks: set[int], track_id: int | None) -> bool:
+    """A detection may join an object unless both carry identities and they differ."""
+    return track_id is None or not tracks or track_id in tracks
+
+
+def _tracks_agree(a: set[int], b: set[int]) -> bool:
+    return not a or not b or bool(a & b)
 
 
 class Perception:
@@ -155,7 +165,7 @@ class Perception:
 
     def _associate(self, frame: Frame, det: Detection, feat: np.ndarray, g: Gaussians) -> int:
         box = self.map.aabb(g)
-        match = self._best_match(box, feat)
+        match = self._best_match(box, feat, det.track_id)
         if match is None:
             obj = TrackedObject(self._next_id, g, feat.astype(np.float32), box)
             self._objects[obj.id] = obj
@@ -172,12 +182,16 @@ class Perception:
             obj.n_detections += 1
             self.stats.merges += 1
         obj.labels[det.label] += 1
+        if det.track_id is not None:
+            obj.track_ids.add(det.track_id)
         self._offer_keyframe(obj, frame.index, det)
         return obj.id
 
-    def _best_match(self, box: AABB, feat: np.ndarray) -> int | None:
+    def _best_match(self, box: AABB, feat: np.ndarray, track_id: int | None = None
+                    ) -> int | None:
         m = self.assoc.box_margin  # a flat patch seen head-on has a zero-volume box
-        ids = np.asarray(self._index.query(box, 2 * m), dtype=np.int64)
+        ids = np.asarray([i for i in self._index.query(box, 2 * m)
+                          if _compatible(self._objects[i].track_ids, track_id)], dtype=np.int64)
         if len(ids) == 0:
             return None
         objs = [self._objects[i] for i in ids]
@@ -231,7 +245,8 @@ class Perception:
                                  np.minimum(big.aabb.max, small.aabb.max))
                     ratio = inter.volume / max(small.aabb.volume, 1e-12)
                     cos = float(cosine(big.feature, small.feature[None])[0])
-                    if ratio > self.assoc.merge_overlap and cos > self.assoc.merge_cosine:
+                    if ratio > self.assoc.merge_overlap and cos > self.assoc.merge_cosine \
+                            and _tracks_agree(big.track_ids, small.track_ids):
                         self._absorb(big, small)
                         objs.remove(small)
                         self.stats.post_merged += 1
@@ -248,5 +263,6 @@ class Perception:
         big.aabb = self.map.aabb(big.gaussians)
         big.n_detections = n + m
         big.labels.update(small.labels)
+        big.track_ids |= small.track_ids
         for cand in small.keyframes:
             self._push_keyframe(big, cand)

@@ -1,7 +1,8 @@
 """The ``oracle`` detector: masks and labels from the ground truth, for ablations.
 
 Each object id in the frame's ground-truth instance image becomes one detection with
-score 1, labelled with that object's category from the ground-truth scene graph. It
+score 1, labelled with that object's category from the ground-truth scene graph and
+carrying the id as its ``track_id`` (so association never fuses two GT objects). It
 isolates the later stages from detection errors (``detector=oracle`` rows of the
 benchmark). Needs ground-truth ids (``gt/instances/`` of a scene folder).
 """
@@ -83,7 +84,7 @@ class OracleDetector(Detector):
                 if mask.sum() < self.cfg.min_pixels:
                     continue
             out.append(Detection(mask=mask, label=labels.get(int(oid), "object"), score=1.0,
-                                 box=Detection.box_of(mask)))
+                                 box=Detection.box_of(mask), track_id=int(oid)))
         return out
 
 
