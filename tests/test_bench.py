@@ -1,0 +1,43 @@
+"""``physgraph bench`` writes the figures it promises, and they are consistent."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from physgraph_core.benchmark import STAGES, run_bench, summarise
+
+
+def test_bench_ci_writes_bench_json(tmp_path: Path) -> None:
+    result = run_bench("ci", tmp_path / "out", data=tmp_path / "data", detectors=("oracle",),
+                       scaling=False, isolate=False, baseline=("geometric",),
+                       baseline_stride=2, progress=False)
+    saved = json.loads((tmp_path / "out" / "bench.json").read_text())
+    assert saved["suite"] == "ci" and saved["fps"] == pytest.approx(result["fps"])
+    for key in ("fps", "peak_rss_mb", "per_stage_ms", "objects"):
+        assert key in saved
+    assert set(saved["per_stage_ms"]) == set(STAGES)
+    rows = saved["detectors"]["oracle"]["scenes"]
+    assert len(rows) == 3 and all(r["frames"] == 10 for r in rows)
+    for r in rows:  # the stages add up to (at most) the perception time per frame
+        total = sum(r["per_stage_ms"].values())
+        assert 0 < total <= r["perception_ms_per_frame"] * 1.01
+        assert r["fps"] == pytest.approx(1000.0 / r["perception_ms_per_frame"])
+        assert r["metrics"]["objects"]["n_gt"] == r["objects_gt"] > 0
+        assert r["reasoning_ms_per_object"] > 0
+    assert saved["peak_rss_mb"] > 50
+    base = saved["baseline"]
+    assert base["stride"] == 2 and len(base["per_scene"]["geometric"]) == 3
+
+
+def test_summarise_weights_by_frames() -> None:
+    rows = [{"frames": 10, "perception_ms_per_frame": 100.0, "peak_rss_mb": 5.0,
+             "objects_mapped": 2, "per_stage_ms": dict.fromkeys(STAGES, 10.0)},
+            {"frames": 30, "perception_ms_per_frame": 50.0, "peak_rss_mb": 9.0,
+             "objects_mapped": 3, "per_stage_ms": dict.fromkeys(STAGES, 2.0)}]
+    s = summarise(rows)
+    assert s["fps"] == pytest.approx(40 / (1.0 + 1.5))  # 40 frames in 2.5 s
+    assert s["per_stage_ms"]["detect"] == pytest.approx((10 * 10 + 30 * 2) / 40)
+    assert s["peak_rss_mb"] == 9.0 and s["objects"] == 5
