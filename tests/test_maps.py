@@ -234,7 +234,7 @@ def test_gaussian_splat_matches_the_projected_gaussian() -> None:
 
 
 def test_gaussian_refine_without_cuda_is_a_config_error() -> None:
-    from plugins.maps.gaussian import gsplat_available
+    from plugins.maps.gsplat_refine import gsplat_available
 
     if gsplat_available():
         pytest.skip("CUDA and gsplat are available here")

@@ -26,7 +26,8 @@ from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import MapBackend, PluginConfig, Render
 from physgraph_core.types import Detection, Frame, Gaussians, Intrinsics
 
-from .gaussian import _empty_render, _splat_pairs, empty_gaussians, masked_points
+from .gaussian_ops import empty_gaussians, masked_points
+from .splatting import _empty_render, _splat_pairs
 
 
 @dataclass

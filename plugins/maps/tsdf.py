@@ -22,7 +22,7 @@ elsewhere, copied, or ``subset``) merge as a voxel union of Gaussians, without a
 
 ``render`` ray-casts the volume (open3d ``VoxelBlockGrid.ray_cast``: depth, colour,
 surface point; features of the nearest Gaussian; alpha 1 on a hit) when it has one and
-``render_mode="raycast"``, else splats the Gaussians (``gaussian.splat``). open3d's ray
+``render_mode="raycast"``, else splats the Gaussians (``splatting.splat``). open3d's ray
 marcher reads the voxel below each sample (the field it sees is the integrated one moved
 by half a voxel along +x, +y, +z), which puts its surface about 0.45 voxel too far on
 the synthetic cabinet; casting from a camera moved by ``+voxel_size / 2`` on each world
@@ -45,7 +45,8 @@ from physgraph_core.geometry import backproject
 from physgraph_core.interfaces import MapBackend, PluginConfig, Render
 from physgraph_core.types import Detection, Frame, Gaussians, Intrinsics
 
-from .gaussian import compact, empty_gaussians, splat
+from .gaussian_ops import compact, empty_gaussians
+from .splatting import splat
 
 _CPU = o3c.Device("CPU:0")
 _ATTRS = ("tsdf", "weight", "color")
