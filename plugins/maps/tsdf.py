@@ -178,7 +178,10 @@ class TSDFMap(MapBackend):
             pcd = pcd.voxel_down_sample(voxel)
         pts = pcd.point.positions.numpy().astype(np.float64)
         cols = pcd.point.colors.numpy() if "colors" in pcd.point else np.full_like(pts, 0.5)
-        return pts, np.clip(cols, 0.0, 1.0)
+        # Open3D's parallel hash map returns the points in a run-dependent order: sort them
+        # so the same data gives the same Gaussians (and scene graph) every run.
+        order = np.lexsort((pts[:, 2], pts[:, 1], pts[:, 0]))
+        return pts[order], np.clip(cols[order], 0.0, 1.0)
 
     def _gaussians(self, pts: np.ndarray, cols: np.ndarray, feats: np.ndarray) -> Gaussians:
         n = len(pts)
