@@ -72,7 +72,8 @@ class Detection:
     """One instance mask in one frame.
 
     ``track_id``: an identity a detector knows across frames (an oracle's ground-truth
-    id, a tracker's track); association never merges detections of different track ids.
+    id, a tracker's track): association joins a detection to the object that already
+    holds its track id, and never merges detections of different track ids.
     """
 
     mask: np.ndarray

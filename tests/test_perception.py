@@ -232,3 +232,36 @@ def test_track_ids_keep_touching_look_alike_objects_apart() -> None:
             p.add_frame(frame)
         counts[tracks] = len(p.objects())
     assert counts == {False: 1, True: 2}
+
+
+def test_a_known_track_id_joins_its_object_even_without_overlap() -> None:
+    """An object seen in two places that never overlap (a big camera jump) stays one
+    object when the detector says it is the same track; without the id it splits."""
+    from physgraph_core.interfaces import Detector
+    from physgraph_core.pipeline.perception import Perception
+    from physgraph_core.types import Detection, Frame, Intrinsics
+
+    K = Intrinsics(60, 40, 50.0, 50.0, 29.5, 19.5)
+
+    class One(Detector):
+        def __init__(self, track: int | None) -> None:
+            self.track = track
+
+        def detect(self, frame):  # type: ignore[no-untyped-def]
+            m = np.zeros((40, 60), bool)
+            m[10:30, 20:40] = True
+            return [Detection(m, "box", 0.9, Detection.box_of(m), self.track)]
+
+    reg = load_registry()
+    counts = {}
+    for track in (None, 7):
+        p = Perception(One(track), reg.create("embedder", {"name": "color_hist"}),
+                       reg.create("map", {"name": "gaussian", "stride": 1}),
+                       AssociationParams(min_detections=1))
+        for i, x in enumerate((0.0, 0.0, 5.0, 5.0)):  # the pose jumps 5 m sideways
+            pose = np.eye(4)
+            pose[0, 3] = x
+            p.add_frame(Frame(i, np.full((40, 60, 3), 90, np.uint8),
+                              np.full((40, 60), 2.0, np.float32), K, pose))
+        counts[track] = len(p.objects())
+    assert counts == {None: 2, 7: 1}

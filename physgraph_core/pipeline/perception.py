@@ -115,6 +115,7 @@ class Perception:
         self._objects: dict[int, TrackedObject] = {}
         self._index = AABBGrid(self.assoc.index_cell_m)
         self._last_pose: np.ndarray | None = None
+        self._track_owner: dict[int, int] = {}  # detector track id -> object id
         self._next_id = 1
 
     # -- streaming -----------------------------------------------------------------------
@@ -165,7 +166,9 @@ class Perception:
 
     def _associate(self, frame: Frame, det: Detection, feat: np.ndarray, g: Gaussians) -> int:
         box = self.map.aabb(g)
-        match = self._best_match(box, feat, det.track_id)
+        match = self._track_owner.get(det.track_id) if det.track_id is not None else None
+        if match is None:  # an identity the detector knows is authoritative; else the score
+            match = self._best_match(box, feat, det.track_id)
         if match is None:
             obj = TrackedObject(self._next_id, g, feat.astype(np.float32), box)
             self._objects[obj.id] = obj
@@ -184,6 +187,7 @@ class Perception:
         obj.labels[det.label] += 1
         if det.track_id is not None:
             obj.track_ids.add(det.track_id)
+            self._track_owner.setdefault(det.track_id, obj.id)
         self._offer_keyframe(obj, frame.index, det)
         return obj.id
 

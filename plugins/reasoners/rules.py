@@ -38,6 +38,9 @@ def load_knowledge_base() -> dict[str, Any]:
     return json.loads(text)
 
 
+UNINFORMATIVE_LABELS = frozenset({"", "object", "thing", "unknown"})
+
+
 class RulesReasoner(Reasoner):
     def __init__(self, cfg: RulesReasonerConfig) -> None:
         self.cfg = cfg
@@ -49,10 +52,22 @@ class RulesReasoner(Reasoner):
         }
 
     # -- objects ---------------------------------------------------------------------------
-    def categorize(self, view: ReasoningView) -> str:
+    def categorize(self, view: ReasoningView) -> tuple[str, str]:
+        """(object label, knowledge-base category for the priors).
+
+        A detector's own label (an oracle's or an open-vocabulary detector's) is kept as
+        the object's name; its priors come from the category it is, an alias of
+        (``aliases`` in the knowledge base: "drawer_cabinet" -> cabinet), or else the
+        category nearest in size and shape. Uninformative labels ("object") are replaced
+        by that category."""
         label = view.detector_label.strip().lower()
         if label in self.kb["categories"]:
-            return label
+            return label, label
+        prior = self.kb.get("aliases", {}).get(label) or self._nearest_category(view)
+        return (prior if label in UNINFORMATIVE_LABELS else label), prior
+
+    def _nearest_category(self, view: ReasoningView) -> str:
+        """The category whose typical dimensions and mask fill are closest."""
         ext = view.object_aabb.extent
         up = np.abs(view.up) / np.linalg.norm(view.up)
         height = float(ext @ up)
@@ -71,7 +86,7 @@ class RulesReasoner(Reasoner):
 
     # -- parts -----------------------------------------------------------------------------
     def reason(self, view: ReasoningView) -> ViewAnswer:
-        category = self.categorize(view)
+        name, category = self.categorize(view)
         cat = self.kb["categories"].get(category, {})
         labels = self._part_labels(view, bool(cat.get("articulated")))
         answers = []
@@ -83,7 +98,7 @@ class RulesReasoner(Reasoner):
                 answer = self._front(view, part, handles)
             answer.materials = self._materials(cat, answer.label)
             answers.append(answer)
-        return ViewAnswer(category, answers, {"reasoner": "rules"})
+        return ViewAnswer(name, answers, {"reasoner": "rules", "prior_category": category})
 
     def _part_labels(self, view: ReasoningView, articulated: bool) -> dict[int, str]:
         c = self.cfg
