@@ -29,7 +29,8 @@ term (1.5 mm z², ~1 cm at 2.5 m) on exact depth thickens every Gaussian and bia
 front-to-back depth toward the camera (demo scene: 0.9 mm -> 4 mm median); set it for a
 single-shot sensor model. ``neighbour_weight = 0.8``: mostly the measured surface patch.
 
-Compaction. ``lift`` and ``merge`` end in ``gaussian_ops.bounded_compact``: one Gaussian
+Compaction. ``lift`` ends in ``gaussian_ops.bounded_compact`` and ``merge`` in its
+incremental form ``merge_compact`` (only the voxels the new view touches): one Gaussian
 per ``voxel_size`` cell (spread of the means plus the members' covariance intersection),
 the cell growing while more than ``max_gaussians`` remain. Render: EWA splatting
 (``splatting.splat``). Refinement (``refine=true``, optional): photometric optimisation of
@@ -47,9 +48,16 @@ from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import MapBackend, PluginConfig, Render
 from physgraph_core.types import Detection, Frame, Gaussians, Intrinsics
 
-from .gaussian_ops import (bounded_compact, empty_gaussians, grid_neighbour_covariances,
-                           grid_patch_variance, masked_points, neighbour_covariances,
-                           symmetrised)
+from .gaussian_ops import (
+    bounded_compact,
+    empty_gaussians,
+    grid_neighbour_covariances,
+    grid_patch_variance,
+    masked_points,
+    merge_compact,
+    neighbour_covariances,
+    symmetrised,
+)
 from .gsplat_refine import gsplat_available, refine_with_gsplat
 from .splatting import splat
 
@@ -103,8 +111,7 @@ class GaussianMap(MapBackend):
 
     def merge(self, existing: Gaussians, new: Gaussians) -> Gaussians:
         c = self.cfg
-        return bounded_compact(Gaussians.concat([existing, new]), c.voxel_size,
-                               c.max_gaussians, "or", c.max_opacity)
+        return merge_compact(existing, new, c.voxel_size, c.max_gaussians, "or", c.max_opacity)
 
     def render(self, gaussians: Gaussians, intrinsics: Intrinsics, pose: np.ndarray) -> Render:
         return splat(gaussians, intrinsics, pose, max_radius=self.cfg.max_radius_px)

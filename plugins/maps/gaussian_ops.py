@@ -79,8 +79,7 @@ def neighbour_covariances(points: np.ndarray, k: int, radius: np.ndarray
     cov = np.einsum("nki,nkj->nij", Q, Q) / np.maximum(cnt, 1)[:, None, None]
     ok = cnt >= 3
     cov[~ok] = 0.0
-    _, vecs = np.linalg.eigh(cov)
-    normal = vecs[:, :, 0]
+    normal = smallest_eigenvectors(cov)
     normal[~ok] = 0.0
     return cov, normal, ok
 
@@ -131,10 +130,41 @@ def grid_neighbour_covariances(points: np.ndarray, valid: np.ndarray, k: int,
     cov[:, 1, 2] = cov[:, 2, 1] = m2[:, 5]
     ok = cnt >= 3
     cov[~ok] = 0.0
-    _, vecs = np.linalg.eigh(cov)
-    normal = vecs[:, :, 0]
+    normal = smallest_eigenvectors(cov)
     normal[~ok] = 0.0
     return cov, normal, ok
+
+
+def smallest_eigenvectors(C: np.ndarray) -> np.ndarray:
+    """Unit eigenvectors of the smallest eigenvalue of (N, 3, 3) symmetric matrices.
+
+    Closed form, several times faster than ``np.linalg.eigh`` on many small matrices:
+    the smallest eigenvalue by the trigonometric solution of the characteristic cubic,
+    then the eigenvector as the largest cross product of two rows of ``C - lambda I``.
+    Where the smallest eigenvalue is (numerically) repeated, ``eigh`` picks the vector.
+    """
+    C = np.asarray(C, np.float64)
+    q = np.trace(C, axis1=1, axis2=2) / 3.0
+    p1 = C[:, 0, 1] ** 2 + C[:, 0, 2] ** 2 + C[:, 1, 2] ** 2
+    p2 = (C[:, 0, 0] - q) ** 2 + (C[:, 1, 1] - q) ** 2 + (C[:, 2, 2] - q) ** 2 + 2.0 * p1
+    p = np.sqrt(p2 / 6.0)
+    safe = np.where(p > 0, p, 1.0)
+    B = (C - q[:, None, None] * np.eye(3)) / safe[:, None, None]
+    r = np.clip(np.linalg.det(B) / 2.0, -1.0, 1.0)
+    lam = q + 2.0 * p * np.cos(np.arccos(r) / 3.0 + 2.0 * np.pi / 3.0)
+    M = C - lam[:, None, None] * np.eye(3)
+    cands = np.stack([np.cross(M[:, 0], M[:, 1]), np.cross(M[:, 0], M[:, 2]),
+                      np.cross(M[:, 1], M[:, 2])], axis=1)
+    norms = np.linalg.norm(cands, axis=2)
+    best = np.argmax(norms, axis=1)
+    v = cands[np.arange(len(C)), best]
+    n = norms[np.arange(len(C)), best]
+    scale = np.maximum(np.abs(C).reshape(len(C), -1).max(axis=1), 1e-300)
+    weak = n <= 1e-6 * scale**2  # repeated smallest eigenvalue: no unique direction
+    out = v / np.where(n > 0, n, 1.0)[:, None]
+    if weak.any():
+        out[weak] = np.linalg.eigh(C[weak])[1][:, :, 0]
+    return out
 
 
 def symmetrised(covs: np.ndarray) -> np.ndarray:
@@ -214,6 +244,30 @@ def compact(g: Gaussians, voxel: float, fuse: str = "max", max_opacity: float = 
         np.clip(avg(g.colors), 0.0, 1.0).astype(np.float32),
         feats.astype(np.float32),
     )
+
+
+def merge_compact(existing: Gaussians, new: Gaussians, voxel: float, max_count: int,
+                  fuse: str = "or", max_opacity: float = 0.99) -> Gaussians:
+    """``bounded_compact(concat(existing, new))`` without re-compacting all of ``existing``.
+
+    ``existing`` is already one Gaussian per voxel, and compacting a lone Gaussian gives
+    it back, so only the voxels ``new`` falls into change: those are compacted, the rest
+    kept as they are. The cost follows the new observation, not the object's size (the
+    full version re-sorts and re-fuses the whole object on every merge). Past
+    ``max_count`` it falls back to the growing-cell ``bounded_compact``.
+    """
+    if len(existing) == 0 or len(new) == 0:
+        return bounded_compact(Gaussians.concat([existing, new]), voxel, max_count, fuse,
+                               max_opacity)
+    keys = np.floor(np.concatenate([existing.means, new.means]).astype(np.float64)
+                    / voxel).astype(np.int64)
+    packed = _pack(keys)
+    hit = np.isin(packed[: len(existing)], packed[len(existing):])
+    touched = compact(Gaussians.concat([existing.subset(hit), new]), voxel, fuse, max_opacity)
+    out = Gaussians.concat([existing.subset(~hit), touched])
+    if len(out) > max_count:
+        return bounded_compact(out, voxel, max_count, fuse, max_opacity)
+    return out
 
 
 def bounded_compact(g: Gaussians, voxel: float, max_count: int, fuse: str = "max",
