@@ -172,7 +172,7 @@ class OnnxDetector(Detector):
 
     # -- inference -------------------------------------------------------------------------
     def detect(self, frame: Frame) -> list[Detection]:
-        rgb = _rgb_uint8(frame)
+        rgb = rgb_uint8(frame)
         boxes, scores, classes = self.boxes(rgb)
         if len(boxes) == 0:
             return []
@@ -185,7 +185,7 @@ class OnnxDetector(Detector):
                 mask, _ = self.sam.mask_for_box(image, box)
             else:
                 mask = np.zeros((H, W), bool)
-                x0, y0, x1, y1 = _pixel_box(box, W, H)
+                x0, y0, x1, y1 = pixel_box(box, W, H)
                 mask[y0:y1, x0:x1] = valid[y0:y1, x0:x1]
             if mask.any():
                 out.append(Detection(mask, self.vocabulary[int(cls)], float(score),
@@ -235,7 +235,7 @@ def _check_ranges(c: OnnxDetectorConfig) -> None:
                           f"multiple of 32, got {c.input_size}")
 
 
-def _rgb_uint8(frame: Frame) -> np.ndarray:
+def rgb_uint8(frame: Frame) -> np.ndarray:
     """The frame's colour image, checked: (H, W, 3) uint8 like every dataset delivers."""
     rgb = frame.rgb
     problem = ""
@@ -249,7 +249,7 @@ def _rgb_uint8(frame: Frame) -> np.ndarray:
     return rgb
 
 
-def _pixel_box(box: np.ndarray, W: int, H: int) -> tuple[int, int, int, int]:
+def pixel_box(box: np.ndarray, W: int, H: int) -> tuple[int, int, int, int]:
     """The pixels a continuous box covers, as an (x0, y0, x1, y1) window."""
     x0, y0 = int(np.floor(box[0])), int(np.floor(box[1]))
     x1, y1 = int(np.ceil(box[2])), int(np.ceil(box[3]))

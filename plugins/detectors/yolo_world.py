@@ -30,9 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from physgraph_core.errors import ConfigError, InputError
+from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import Detector, PluginConfig
 from physgraph_core.types import Detection, Frame
+
+from .onnx_detector import pixel_box, rgb_uint8
 
 SAM_BACKENDS = ("ultralytics", "onnx", "box")
 INSTALL_HINT = (
@@ -228,10 +230,10 @@ class YoloWorldDetector(Detector):
         return xyxy, scores, classes
 
     def detect(self, frame: Frame) -> list[Detection]:
-        rgb = _rgb_uint8(frame)
+        rgb = rgb_uint8(frame)
         boxes, scores, classes = self.boxes(rgb)
         H, W = rgb.shape[:2]
-        windows = [_pixel_box(b, W, H) for b in boxes]
+        windows = [pixel_box(b, W, H) for b in boxes]
         keep = [i for i, (x0, y0, x1, y1) in enumerate(windows) if x1 > x0 and y1 > y0]
         if not keep:
             return []
@@ -331,25 +333,6 @@ def _check_ranges(c: YoloWorldDetectorConfig) -> None:
         raise ConfigError(f"detector.imgsz must be a positive multiple of 32, got {c.imgsz}")
     if c.threads < 0:
         raise ConfigError(f"detector.threads must be >= 0, got {c.threads}")
-
-
-def _rgb_uint8(frame: Frame) -> np.ndarray:
-    """The frame's colour image, checked: (H, W, 3) uint8 like every dataset delivers."""
-    rgb = frame.rgb
-    where: dict[str, Any] = {"path": frame.source or None, "frame": frame.index, "field": "rgb"}
-    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[:2] != frame.depth.shape:
-        raise InputError(f"rgb has shape {rgb.shape}, expected (H, W, 3) matching depth "
-                         f"{frame.depth.shape}", **where)
-    if rgb.dtype != np.uint8:
-        raise InputError(f"rgb dtype is {rgb.dtype}, expected uint8", **where)
-    return rgb
-
-
-def _pixel_box(box: np.ndarray, W: int, H: int) -> tuple[int, int, int, int]:
-    """The pixels a continuous box covers, as an (x0, y0, x1, y1) window in the image."""
-    x0, y0 = int(np.floor(box[0])), int(np.floor(box[1]))
-    x1, y1 = int(np.ceil(box[2])), int(np.ceil(box[3]))
-    return max(x0, 0), max(y0, 0), min(x1, W), min(y1, H)
 
 
 def register(registry) -> None:  # type: ignore[no-untyped-def]
