@@ -72,6 +72,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
         "perception_ms_per_frame": 1000.0 * perception_s / n,
         "per_stage_ms": {k: round(stage.get(k, 0.0), 3) for k in STAGES},
         "objects_mapped": len(builder.perception.objects()),
+        "detections_per_frame": builder.perception.stats.detections / n,
     }
     if reasoning:
         graph = builder.finish()
@@ -169,6 +170,7 @@ def run_bench(suite: str, out: Path, data: Path | None = None,
             "objects": [r["objects_mapped"] for r in rows],
             "ms_per_frame": [r["perception_ms_per_frame"] for r in rows],
             "associate_ms_per_frame": [r["per_stage_ms"]["associate"] for r in rows],
+            "detections_per_frame": [r["detections_per_frame"] for r in rows],
             "ratio_large_to_small": large["perception_ms_per_frame"]
             / small["perception_ms_per_frame"],
         }

@@ -9,6 +9,8 @@ inputs.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .types import Intrinsics
@@ -37,14 +39,21 @@ def pixel_rays(intrinsics: Intrinsics) -> np.ndarray:
     """Camera-frame rays through every pixel centre, scaled to ``z = 1``: (H, W, 3) float64.
 
     ``ray[v, u] = ((u - cx) / fx, (v - cy) / fy, 1)``, so ``ray * depth`` is the camera
-    point of a pixel with metric (z-buffer) depth.
+    point of a pixel with metric (z-buffer) depth. Cached per intrinsics (every detection
+    of a frame lifts through the same rays) and returned read-only.
     """
+    return _pixel_rays(intrinsics)
+
+
+@functools.lru_cache(maxsize=8)
+def _pixel_rays(intrinsics: Intrinsics) -> np.ndarray:
     u = (np.arange(intrinsics.width, dtype=np.float64) - intrinsics.cx) / intrinsics.fx
     v = (np.arange(intrinsics.height, dtype=np.float64) - intrinsics.cy) / intrinsics.fy
     rays = np.empty((intrinsics.height, intrinsics.width, 3), dtype=np.float64)
     rays[..., 0] = u[None, :]
     rays[..., 1] = v[:, None]
     rays[..., 2] = 1.0
+    rays.flags.writeable = False
     return rays
 
 

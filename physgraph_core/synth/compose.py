@@ -72,7 +72,8 @@ class ComposeOptions:
     half_open_probability: float = 0.4
     room_half_x: tuple[float, float] = (2.2, 3.0)  # half extents of the room (m), seeded
     room_half_y: tuple[float, float] = (1.9, 2.6)
-    min_visible_frames: int = 3  # objects seen in fewer of 24 sampled frames are dropped
+    min_visible_frames: int = 3  # objects seen in fewer sampled frames are dropped
+    visibility_samples: int = 24  # frames rendered at 160x120 to decide what is seen
 
 
 @dataclass
@@ -373,7 +374,7 @@ def _compose_once(seed: int, attempt: int, entries: list[AssetEntry], options: C
     spec = SceneSpec(seed=seed, geometry=geometry, camera=camera,
                      intrinsics=default_intrinsics(options.width, options.height),
                      n_frames=options.frames)
-    return _drop_unseen(spec, options.min_visible_frames)
+    return _drop_unseen(spec, options.min_visible_frames, options.visibility_samples)
 
 
 @dataclass(frozen=True)
@@ -444,13 +445,10 @@ def visible_counts(spec: SceneSpec, samples: int = 24, min_pixels: int = 12) -> 
     return counts
 
 
-VISIBILITY_SAMPLES = 24  # frames rendered at 160x120 to decide what the camera sees
-
-
-def _drop_unseen(spec: SceneSpec, min_frames: int) -> SceneSpec:
-    """The scene without objects seen in fewer than ``min_frames`` sampled frames (and
-    without whatever stands on or in them)."""
-    samples = min(VISIBILITY_SAMPLES, spec.n_frames)
+def _drop_unseen(spec: SceneSpec, min_frames: int, samples: int) -> SceneSpec:
+    """The scene without objects seen in fewer than ``min_frames`` of ``samples`` sampled
+    frames (and without whatever stands on or in them)."""
+    samples = min(samples, spec.n_frames)
     counts = visible_counts(spec, samples)
     need = min(min_frames, max(1, samples // 8))  # short clips: seen once is enough
     keep = {oid for oid, c in counts.items() if c >= need}

@@ -76,9 +76,9 @@ def raycaster(geometry: SceneGeometry) -> _Raycaster:
 def camera_rays(pose: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
     """World rays (H, W, 6) with unit directions, and each ray's cos to the optical axis
     (H, W): z-depth = hit distance x cos."""
-    d_cam = pixel_rays(intr)
-    norm = np.linalg.norm(d_cam, axis=-1)
-    d_cam /= norm[..., None]
+    rays_z1 = pixel_rays(intr)
+    norm = np.linalg.norm(rays_z1, axis=-1)
+    d_cam = rays_z1 / norm[..., None]
     d_world = d_cam @ pose[:3, :3].T
     origin = np.broadcast_to(pose[:3, 3], d_world.shape)
     rays = np.concatenate([origin, d_world], axis=-1).astype(np.float32)

@@ -40,13 +40,14 @@ class SceneRecipe:
     procedural: bool = True
     counts: tuple[int, int, int] | None = None  # wall, floor, small objects (None: seeded)
     room: tuple[float, float] | None = None  # room half extents x, y in m (None: seeded)
-    min_visible_frames: int | None = None  # of 24 sampled frames (None: the default 3)
+    min_visible_frames: int | None = None  # of the sampled frames (None: the default 3)
+    visibility_samples: int | None = None  # frames sampled for visibility (None: 24)
     generator_version: int = GENERATOR_VERSION
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
         d["required"], d["assets"] = list(self.required), list(self.assets)
-        for key in ("counts", "room", "min_visible_frames"):  # overrides: only when set
+        for key in ("counts", "room", "min_visible_frames", "visibility_samples"):  # overrides: only when set
             if d[key] is None:
                 del d[key]
             elif isinstance(d[key], tuple):
@@ -63,6 +64,8 @@ class SceneRecipe:
                          room_half_y=(self.room[1], self.room[1]))
         if self.min_visible_frames is not None:
             extra["min_visible_frames"] = self.min_visible_frames
+        if self.visibility_samples is not None:
+            extra["visibility_samples"] = self.visibility_samples
         return ComposeOptions(frames=self.frames, width=self.width, height=self.height,
                               trajectory=self.trajectory, **extra)
 
@@ -117,13 +120,21 @@ def _full() -> list[SceneRecipe]:
 
 
 def _scaling() -> list[SceneRecipe]:
-    """Two walk-throughs of equal length, one room with ~10 objects and one hall with
-    ~100, for the cost-per-frame-against-map-size figure of ``physgraph bench``."""
+    """Walk-throughs of a room with ~10 objects and of a corridor with ~100, for the
+    cost-per-frame-against-map-size figure of ``physgraph bench``.
+
+    The corridor is as wide as the room and as densely furnished, so a frame shows about
+    as much in both and the figure measures the map's size, not the view's content: a
+    square hall of the same object count (long sight lines) shows three times as many
+    objects per frame. Its walk is twice as long, so the camera moves at a similar speed,
+    and visibility is sampled on 100 frames so the far end's objects are not dropped.
+    """
     return [
         SceneRecipe("scale_010", seed=3000, frames=200, trajectory="walk",
                     counts=(5, 2, 6), room=(2.8, 2.4)),
-        SceneRecipe("scale_100", seed=3001, frames=200, trajectory="walk",
-                    counts=(46, 30, 70), room=(10.0, 8.5), min_visible_frames=1),
+        SceneRecipe("scale_100", seed=3001, frames=400, trajectory="walk",
+                    counts=(50, 14, 56), room=(28.0, 2.4), min_visible_frames=1,
+                    visibility_samples=100),
     ]
 
 
