@@ -21,6 +21,7 @@ pipeline:
     count: 3
   mass:
     n_voxels: 64
+    model: auto  # auto: shells (the reasoner gives a wall thickness) by surface; voxel: paper
   seed: 0
 
 progress: true

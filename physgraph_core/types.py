@@ -300,6 +300,10 @@ class PartAnswer:
     hinge: tuple[int, int] | None = None  # start, end vertex indices (right-hand rule)
     slide_edge: int | None = None  # index into edge_directions for sliding parts
     materials: list[tuple[Material, float]] = field(default_factory=list)
+    # a revolute part with no hinge (knob, cap) turns about its supporting plane's normal:
+    # the part's own normal ("normal": a knob on a panel) or the world up ("up": a cap)
+    spin_axis: Literal["normal", "up"] = "normal"
+    limits: tuple[float, float] | None = None  # joint range (rad or m); None: a default
 
 
 @dataclass
@@ -309,6 +313,11 @@ class ViewAnswer:
     object_label: str
     parts: list[PartAnswer]
     provenance: dict[str, object] = field(default_factory=dict)
+    # thickness of the object's walls or boards (m): furniture, appliances and containers
+    # are shells, and their mass is surface area x thickness x density; None: solid (the
+    # paper's occupied voxel volume x density)
+    wall_thickness_m: float | None = None
+    closed_shell: bool = False  # the walls enclose the object's box: unseen faces count too
 
 
 @dataclass

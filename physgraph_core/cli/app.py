@@ -21,7 +21,7 @@ from ..atomic import write_json
 from ..point_sets import graph_points, save_points
 from ..errors import ConfigError, PhysGraphError
 from ..metrics import evaluate_job
-from ..pipeline.params import PipelineParams
+from ..pipeline.params import MASS_MODELS, PipelineParams
 from ..pipeline.run import Components, build_scene_graph
 from ..registry import MULTI_KINDS, Registry, load_registry
 from ..types import SceneGraph
@@ -41,9 +41,13 @@ def pipeline_params(cfg: DictConfig) -> PipelineParams:
     """The ``pipeline`` node, validated against ``PipelineParams`` (names the bad key)."""
     try:
         merged = OmegaConf.merge(OmegaConf.structured(PipelineParams), cfg.get("pipeline") or {})
-        return OmegaConf.to_object(merged)  # type: ignore[return-value]
+        params: PipelineParams = OmegaConf.to_object(merged)  # type: ignore[assignment]
     except OmegaConfBaseException as exc:
         raise ConfigError(f"invalid config value at 'pipeline.{exc.full_key}': {exc.msg}") from None
+    if params.mass.model not in MASS_MODELS:
+        raise ConfigError(f"pipeline.mass.model must be one of {list(MASS_MODELS)}, "
+                          f"got {params.mass.model!r}")
+    return params
 
 
 def exporter_nodes(cfg: DictConfig) -> list[tuple[str, DictConfig]]:

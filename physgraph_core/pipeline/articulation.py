@@ -49,12 +49,16 @@ def _unit(v: np.ndarray) -> np.ndarray | None:
     return v / n if np.isfinite(n) and n > 1e-6 else None
 
 
-def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB) -> Joint | None:
+def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
+               up: np.ndarray | None = None) -> Joint | None:
     """The 3D joint an answer describes, or None when it is fixed or not liftable."""
     if answer.motion == "revolute":
-        if answer.hinge is None:  # knob: axis normal to the supporting plane
-            return Joint("revolute", view.normal.copy(), view.centroid.copy(),
-                         DEFAULT_REVOLUTE_LIMITS)
+        limits = answer.limits or DEFAULT_REVOLUTE_LIMITS
+        if answer.hinge is None:  # knob or cap: axis normal to the supporting plane
+            axis = view.normal.copy()
+            if answer.spin_axis == "up" and up is not None:
+                axis = np.asarray(up, np.float64) / np.linalg.norm(up)
+            return Joint("revolute", axis, view.centroid.copy(), limits)
         s, e = answer.hinge
         n_vert = len(view.vertices_3d)
         if not (0 <= s < n_vert and 0 <= e < n_vert) or s == e:
@@ -62,19 +66,28 @@ def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB) -> Joint | None:
         axis = _unit(view.vertices_3d[e] - view.vertices_3d[s])
         if axis is None:
             return None
-        return Joint("revolute", axis, view.vertices_3d[s].copy(), DEFAULT_REVOLUTE_LIMITS)
+        return Joint("revolute", axis, view.vertices_3d[s].copy(), limits)
     if answer.motion == "prismatic":
-        if answer.slide_edge is None:
+        if answer.slide_edge is None:  # a drawer: out along the normal, about its depth
             axis = view.normal.copy()
-        else:
+            travel = 0.8 * float(np.abs(aabb.extent) @ np.abs(axis))
+        else:  # a sliding door: in its plane, about its own width
             if not 0 <= answer.slide_edge < len(view.edge_directions):
                 return None
             axis = _unit(view.edge_directions[answer.slide_edge])
             if axis is None:
                 return None
-        depth_along = float(np.abs(aabb.extent) @ np.abs(axis))
-        return Joint("prismatic", axis, view.centroid.copy(), (0.0, 0.8 * depth_along))
+            travel = 0.9 * _extent_along(view, axis)
+        return Joint("prismatic", axis, view.centroid.copy(), answer.limits or (0.0, travel))
     return None
+
+
+def _extent_along(view: PartView, axis: np.ndarray) -> float:
+    """The part's extent (98th - 2nd percentile of its points) along ``axis``."""
+    if view.points is None or len(view.points) < 2:
+        return float(max(view.extent_2d))
+    t = (view.points - view.centroid) @ axis
+    return float(np.percentile(t, 98) - np.percentile(t, 2))
 
 
 def line_distance(o1: np.ndarray, a1: np.ndarray, o2: np.ndarray, a2: np.ndarray) -> float:

@@ -8,7 +8,16 @@
    probabilities are the Gaussian-weighted average
    ``w_j(v) = alpha_j exp(-1/2 (x_v - X_j)^T Sigma_j^-1 (x_v - X_j))``, normalised over
    the Gaussians that overlap it; its label is the argmax; mass = sum over occupied voxels
-   of voxel volume x density. The mass range uses the least and most dense candidate.
+   of voxel volume x density. The mass range spans the candidates' plausible densities.
+4. Shell objects (furniture, appliances, containers: the reasoner gives a wall
+   thickness ``t``) are hollow, and counting every occupied voxel as solid overestimates
+   them by one to two orders of magnitude. Their mass is the seen surface area times ``t``
+   times the density of the surface's material: the surface is measured on a fine grid
+   (``surface_cell_m``), each cell counting ``c^2 / (|n_x| + |n_y| + |n_z|)`` of area (the
+   expected cells a plane of normal ``n`` crosses per unit area is that sum over ``c^2``),
+   labelled with the majority material of its Gaussians. A closed shell (cabinet,
+   appliance, box) counts at least its box's six faces, since its back and underside are
+   never seen. The range spans the thickness uncertainty and the material candidates.
 """
 
 from __future__ import annotations
@@ -128,14 +137,92 @@ def voxel_field(g: Gaussians, gaussian_material: np.ndarray, n_materials: int, a
     return np.asarray(occ_centers), np.asarray(occ_labels, dtype=np.int64), vol
 
 
+def density_bounds(cands: list[tuple[Material, float]], share: float = 0.15) -> tuple[float, float]:
+    """The ``share`` and ``1 - share`` quantiles of the candidates' density, weighted by
+    their probabilities: the plausible span (a 10 % outsider such as steel among wood
+    candidates does not stretch a wooden cabinet's range tenfold)."""
+    rho = np.array([m.density_kg_m3 for m, _ in cands], dtype=np.float64)
+    p = np.array([max(q, 0.0) for _, q in cands], dtype=np.float64)
+    if p.sum() <= 0:
+        p = np.ones_like(p)
+    order = np.argsort(rho, kind="stable")
+    rho, cum = rho[order], np.cumsum(p[order]) / p.sum()
+    lo = rho[int(np.searchsorted(cum, share - 1e-9))]
+    hi = rho[min(int(np.searchsorted(cum, 1.0 - share - 1e-9)), len(rho) - 1)]
+    return float(lo), float(hi)
+
+
+def _candidates(label: int, materials: list[Material],
+                candidates: list[list[tuple[Material, float]]]) -> list[tuple[Material, float]]:
+    if label < len(candidates) and candidates[label]:
+        return candidates[label]
+    return [(materials[label], 1.0)]
+
+
 def mass_range(field: MaterialField, candidates: list[list[tuple[Material, float]]]) -> tuple[float, float]:
-    """Mass with each voxel at the least and at the most dense candidate of its label."""
+    """Voxel mass with each voxel's label at the low and high end of its candidates'
+    density (``density_bounds``)."""
     lo = hi = 0.0
     for label in range(len(field.materials)):
         n = int((field.voxel_labels == label).sum())
-        cands = candidates[label] if label < len(candidates) and candidates[label] else \
-            [(field.materials[label], 1.0)]
-        rhos = [m.density_kg_m3 for m, _ in cands]
-        lo += n * field.voxel_volume * min(rhos)
-        hi += n * field.voxel_volume * max(rhos)
+        r_lo, r_hi = density_bounds(_candidates(label, field.materials, candidates))
+        lo += n * field.voxel_volume * r_lo
+        hi += n * field.voxel_volume * r_hi
+    return lo, hi
+
+
+@dataclass
+class SurfaceField:
+    """The seen surface of an object: area per material (m^2) on a fine grid."""
+
+    materials: list[Material]
+    area_m2: np.ndarray  # (M,) per material index
+
+    def closed(self, aabb: AABB) -> SurfaceField:
+        """The field of a closed shell: at least the area of the box's six faces (the
+        back against a wall and the underside are never seen), materials in the seen
+        proportions."""
+        e = np.abs(aabb.extent)
+        box = 2.0 * float(e[0] * e[1] + e[1] * e[2] + e[0] * e[2])
+        seen = float(self.area_m2.sum())
+        if seen <= 0 or box <= seen:
+            return self
+        return SurfaceField(self.materials, self.area_m2 * (box / seen))
+
+    def mass_kg(self, thickness_m: float) -> float:
+        rho = np.array([m.density_kg_m3 for m in self.materials])
+        return float(thickness_m * (self.area_m2 * rho).sum())
+
+
+def surface_field(g: Gaussians, gaussian_material: np.ndarray, materials: list[Material],
+                  cell: float) -> SurfaceField:
+    """Area of the surface the Gaussians cover, per material (module docstring, 4)."""
+    area = np.zeros(len(materials))
+    if len(g) == 0:
+        return SurfaceField(materials, area)
+    keys = np.floor(g.means.astype(np.float64) / cell).astype(np.int64)
+    _, inverse = np.unique(keys, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    n_cells = int(inverse.max()) + 1
+    # each Gaussian's normal: its covariance's smallest axis (flat splats on the surface)
+    _, vecs = np.linalg.eigh(g.covariances.astype(np.float64))
+    l1 = np.abs(vecs[:, :, 0]).sum(axis=1)  # |n_x| + |n_y| + |n_z| in [1, sqrt 3]
+    mean_l1 = np.bincount(inverse, l1, n_cells) / np.bincount(inverse, None, n_cells)
+    votes = np.zeros((n_cells, len(materials)))
+    np.add.at(votes, (inverse, gaussian_material), 1.0)
+    label = votes.argmax(axis=1)
+    np.add.at(area, label, cell * cell / mean_l1)
+    return SurfaceField(materials, area)
+
+
+def shell_mass_range(surface: SurfaceField, thickness_m: float,
+                     candidates: list[list[tuple[Material, float]]],
+                     factors: tuple[float, float]) -> tuple[float, float]:
+    """Shell mass with the thinnest wall at the low end of the density span, and the
+    thickest at the high end."""
+    lo = hi = 0.0
+    for label, a in enumerate(surface.area_m2):
+        r_lo, r_hi = density_bounds(_candidates(label, surface.materials, candidates))
+        lo += a * thickness_m * factors[0] * r_lo
+        hi += a * thickness_m * factors[1] * r_hi
     return lo, hi

@@ -28,11 +28,18 @@ class KeyframeParams:
     min_score: float = 0.5  # detections below this confidence are never key frames
 
 
+MASS_MODELS = ("auto", "voxel")
+
+
 @dataclass
 class MassParams:
     n_voxels: int = 64  # N_v: voxels sampled inside each object's AABB
     knn: int = 8  # neighbours searched when propagating materials to hidden Gaussians
     visibility_tolerance: float = 0.03  # metres: depth test margin for visibility
+    model: str = "auto"  # "auto": shell mass when the reasoner gives a wall thickness, else
+    #                      voxel mass; "voxel": always the paper's occupied voxel volume
+    surface_cell_m: float = 0.02  # grid cell on which the seen surface area is measured
+    thickness_range: tuple[float, float] = (0.5, 1.5)  # wall thickness uncertainty (factors)
 
 
 @dataclass

@@ -26,6 +26,8 @@ from .material_field import (
     MaterialField,
     mass_range,
     propagate_hidden,
+    shell_mass_range,
+    surface_field,
     visible_part_labels,
     voxel_field,
 )
@@ -42,6 +44,8 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
     object_id = str(obj.id)
     observations: list[PartObservation] = []
     labels: Counter[str] = Counter()
+    walls: list[float] = []
+    closed: list[bool] = []
     keyframes = sorted(obj.keyframes, key=lambda k: -k.area)
     views = []
     for kf in keyframes:
@@ -50,13 +54,16 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
         view = reasoning_view(object_id, obj.label, frame, kf.mask, part_masks, obj.aabb, up)
         answer = reasoner.reason(view)
         labels[answer.object_label] += 1
+        if answer.wall_thickness_m is not None:
+            walls.append(float(answer.wall_thickness_m))
+            closed.append(answer.closed_shell)
         by_index = {a.part_index: a for a in answer.parts}
         for pv in view.parts:
             ans = by_index.get(pv.index)
             if ans is None:
                 continue
             pts = pv.points if pv.points is not None else np.zeros((0, 3))
-            observations.append(PartObservation(pv, ans, lift_joint(pv, ans, obj.aabb), pts))
+            observations.append(PartObservation(pv, ans, lift_joint(pv, ans, obj.aabb, up), pts))
         views.append((frame, view))
     tracks = group_parts(observations)
     parts = [_part_node(object_id, i, t) for i, t in enumerate(tracks)]
@@ -72,7 +79,8 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
         n_detections=obj.n_detections,
         keyframes=[k.frame_index for k in keyframes],
     )
-    _assign_mass(node, tracks, views, mass)
+    wall = float(np.median(walls)) if walls and len(walls) * 2 >= len(views) else None
+    _assign_mass(node, tracks, views, mass, wall, sum(closed) * 2 > len(closed))
     return node
 
 
@@ -109,8 +117,10 @@ def _part_edges(parts: list[PartNode], tracks: list[PartTrack]) -> list[PartEdge
     return edges
 
 
-def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params: MassParams) -> None:
-    """Material field over the object's Gaussians; mass from its occupied voxels."""
+def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params: MassParams,
+                 wall_m: float | None = None, closed: bool = False) -> None:
+    """Material field over the object's Gaussians; mass from its occupied voxels, or for
+    a shell (``wall_m``: the reasoners' wall thickness) from its surface."""
     g = node.gaussians
     if g is None or len(g) == 0:
         return
@@ -137,6 +147,14 @@ def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params:
     labels = propagate_hidden(g, labels, params.knn, body)
     centers, vlabels, vol = voxel_field(g, labels, len(materials), node.aabb, params.n_voxels)
     field = MaterialField(materials, labels, centers, vlabels, vol)
-    node.mass_kg = field.mass_kg
-    node.mass_range_kg = mass_range(field, candidates)
+    if wall_m is not None and wall_m > 0 and params.model == "auto":
+        surface = surface_field(g, labels, materials, params.surface_cell_m)
+        if closed:
+            surface = surface.closed(node.aabb)
+        node.mass_kg = surface.mass_kg(wall_m)
+        node.mass_range_kg = shell_mass_range(surface, wall_m, candidates,
+                                              tuple(params.thickness_range))
+    else:
+        node.mass_kg = field.mass_kg
+        node.mass_range_kg = mass_range(field, candidates)
 

@@ -56,7 +56,10 @@ def in_plane_axes(normal: np.ndarray, up: np.ndarray, pose: np.ndarray) -> tuple
 
 def part_view(frame: Frame, mask: np.ndarray, index: int, up: np.ndarray,
               stride: int = 2) -> PartView | None:
-    """Describe one part mask; None when it lifts to too few points."""
+    """Describe one part mask; None when it lifts to too few points (small parts such as
+    knobs are lifted at every pixel)."""
+    if mask.sum() < 400:
+        stride = 1
     pts = backproject(frame.depth, frame.intrinsics, frame.pose, mask, stride)
     if len(pts) < 10:
         return None

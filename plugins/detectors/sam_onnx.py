@@ -1,7 +1,9 @@
-"""SAM / MobileSAM box-prompted masks through ONNX Runtime (the standard split export).
+"""SAM / MobileSAM box- and point-prompted masks through ONNX Runtime (the standard split
+export).
 
 Not a plugin: the ``onnx`` detector uses it to turn boxes into masks (the paper's
-YOLO-World -> MobileSAM step). Two files:
+YOLO-World -> MobileSAM step), the ``sam`` part segmenter to prompt a grid of points
+(SAM's automatic mask generator). Two files:
 
 * the image encoder, input ``images`` / ``input_image`` float32 1x3xSxS (S = 1024 for
   SAM and MobileSAM): the image resized so its longest side is S, normalised with SAM's
@@ -13,10 +15,11 @@ YOLO-World -> MobileSAM step). Two files:
   outputs ``masks`` (logits at ``orig_im_size``), ``iou_predictions``, ``low_res_masks``.
 
 A box is prompted as its two corners with labels 2 and 3, as SAM's prompt encoder embeds
-boxes. Exports differ in names (EfficientSAM-style ``batched_point_coords`` with an extra
-axis, decoders without ``orig_im_size`` that return low-resolution logits), so names and
-ranks are read from the sessions and low-resolution logits are un-padded and resized here
-exactly as SAM's ``postprocess_masks`` does.
+boxes; a point as label 1 plus a padding point labelled -1. Exports differ in names
+(EfficientSAM-style ``batched_point_coords`` with an extra axis, decoders without
+``orig_im_size`` that return low-resolution logits), so names and ranks are read from the
+sessions and low-resolution logits are un-padded and resized here exactly as SAM's
+``postprocess_masks`` does.
 """
 
 from __future__ import annotations
@@ -37,6 +40,8 @@ SAM_PIXEL_STD = np.array([58.395, 57.12, 57.375], np.float32)
 SAM_IMAGE_SIZE = 1024  # where the encoder's input size is not fixed by the export
 MASK_THRESHOLD = 0.0  # SAM's logit threshold
 BOX_LABELS = (2.0, 3.0)  # top-left and bottom-right box corners in SAM's prompt encoder
+POINT_LABEL = 1.0  # a foreground point
+PAD_LABEL = -1.0  # SAM's "not a point" padding, added to prompts without a box
 
 ENCODER_INPUTS = ("images", "input_image", "image", "pixel_values", "input")
 ENCODER_OUTPUTS = ("image_embeddings", "image_embedding", "embeddings", "image_embeds")
@@ -71,11 +76,12 @@ def resized_shape(h: int, w: int, long_side: int) -> tuple[int, int]:
 
 
 class SamOnnx:
-    """Box -> mask with a SAM-family encoder/decoder pair of ONNX files."""
+    """Box or point prompts -> masks with a SAM-family encoder/decoder pair of ONNX files."""
 
     def __init__(self, encoder_path: str, decoder_path: str, *, providers: Sequence[str],
-                 threads: int, prefix: str = "detector") -> None:
-        ekey, dkey = f"{prefix}.sam_encoder_path", f"{prefix}.sam_decoder_path"
+                 threads: int, prefix: str = "detector", encoder_key: str = "sam_encoder_path",
+                 decoder_key: str = "sam_decoder_path") -> None:
+        ekey, dkey = f"{prefix}.{encoder_key}", f"{prefix}.{decoder_key}"
         self.encoder = open_session(encoder_path, ekey, "SAM image encoder",
                                     providers=providers, threads=threads, prefix=prefix)
         self.decoder = open_session(decoder_path, dkey, "SAM mask decoder",
@@ -124,7 +130,12 @@ class SamOnnx:
                               f"does not know how to fill; the model has {names} (expected "
                               "the segment_anything/utils/onnx.py signature)")
         self.dec_types = {role: numpy_type(inputs[n].type) for role, n in self.dec_in.items()}
-        self.coords_rank = len(inputs[self.dec_in["point_coords"]].shape)
+        coords_shape = list(inputs[self.dec_in["point_coords"]].shape)
+        self.coords_rank = len(coords_shape)
+        # prompts per decoder call: several where the export left the prompt axis dynamic
+        # ((B, N, 2), or (1, B, N, 2) batched exports), else one
+        axis = 1 if self.coords_rank == 4 else 0
+        self.prompt_batch_dynamic = static_dim(coords_shape[axis]) is None
         self.mask_input_shape = self._mask_input_shape(inputs, key)
         outputs = [o.name for o in self.decoder.get_outputs()]
         full = find_name(outputs, MASK_OUTPUTS)
@@ -168,11 +179,54 @@ class SamOnnx:
     def mask_for_box(self, image: SamImage, box: Sequence[float]) -> tuple[np.ndarray, float]:
         """The (H, W) bool mask SAM predicts for box ``(x0, y0, x1, y1)`` (image pixels),
         and its predicted IoU (1.0 where the export has no IoU output)."""
+        corners = np.array(box, np.float64).reshape(1, 2, 2)
+        logits, ious = self.decode(image, corners, np.array([BOX_LABELS]))
+        logits = logits[0]
+        best, iou = 0, 1.0
+        if ious is not None:
+            best = int(np.argmax(ious[0]))
+            iou = float(np.clip(ious[0, best], 0.0, 1.0))
+        return logits[best] > MASK_THRESHOLD, iou
+
+    def masks_for_points(self, image: SamImage, points: np.ndarray, *, batch: int = 64
+                         ) -> tuple[np.ndarray, np.ndarray | None]:
+        """SAM's multimask answer to each single foreground point, as the automatic mask
+        generator prompts it: ``points`` (P, 2) x, y in image pixels -> logits
+        (P, M, H, W) at the image size and predicted IoUs (P, M) (None where the export
+        has no IoU output). Official exports return SAM's single-mask token first and
+        then the M = 3 multimask outputs; that first mask is dropped, as SAM does for
+        ``multimask_output=True``. Each point gets SAM's padding point (label -1), as in
+        the official ONNX example for prompts without a box."""
+        pts = np.asarray(points, np.float64).reshape(-1, 2)
+        step = max(1, batch) if self.prompt_batch_dynamic else 1
+        all_logits, all_ious = [], []
+        for i in range(0, len(pts), step):
+            chunk = pts[i:i + step]
+            coords = np.stack([chunk, np.zeros_like(chunk)], axis=1)  # (B, 2, 2)
+            labels = np.tile(np.array([[POINT_LABEL, PAD_LABEL]]), (len(chunk), 1))
+            logits, ious = self.decode(image, coords, labels)
+            all_logits.append(logits)
+            all_ious.append(ious)
+        h, w = image.orig_hw
+        if not all_logits:
+            return np.zeros((0, 0, h, w), np.float32), None
+        logits = np.concatenate(all_logits)
+        ious = None if any(x is None for x in all_ious) else np.concatenate(all_ious)
+        if logits.shape[1] == 4:  # single-mask token first (official export, all masks)
+            logits = logits[:, 1:]
+            ious = ious[:, 1:] if ious is not None else None
+        return logits, ious
+
+    def decode(self, image: SamImage, coords: np.ndarray, labels: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Run the decoder on B prompts at once: ``coords`` (B, N, 2) x, y in image pixels,
+        ``labels`` (B, N) -> logits (B, M, H, W) at the image size and predicted IoUs
+        (B, M), or None where the export has no IoU output (or they do not match)."""
         h, w = image.orig_hw
         nh, nw = image.resized_hw
-        corners = np.array(box, np.float64).reshape(2, 2) * np.array([nw / w, nh / h])
-        coords = corners[None]
-        labels = np.array([BOX_LABELS])
+        coords = np.asarray(coords, np.float64) * np.array([nw / w, nh / h])
+        labels = np.asarray(labels, np.float64)
+        B = len(coords)
         if self.coords_rank == 4:
             coords, labels = coords[None], labels[None]
         feed = {
@@ -190,15 +244,16 @@ class SamOnnx:
                  for r, v in feed.items()}
         wanted = [self.mask_output] + ([self.iou_output] if self.iou_output else [])
         out = self.decoder.run(wanted, named)
-        logits = np.asarray(out[0], np.float32)
-        logits = logits.reshape(-1, *logits.shape[-2:])
-        best, iou = 0, 1.0
+        raw = np.asarray(out[0], np.float32)
+        raw = raw.reshape(B, -1, *raw.shape[-2:])
+        logits = np.stack([np.stack([self._to_image(m, image) for m in prompt])
+                           for prompt in raw])
+        ious = None
         if self.iou_output is not None:
-            ious = np.asarray(out[1], np.float32).reshape(-1)
-            if len(ious) == len(logits):
-                best = int(np.argmax(ious))
-                iou = float(np.clip(ious[best], 0.0, 1.0))
-        return self._to_image(logits[best], image) > MASK_THRESHOLD, iou
+            scores = np.asarray(out[1], np.float32)
+            if scores.size == B * logits.shape[1]:
+                ious = scores.reshape(B, -1)
+        return logits, ious
 
     def _to_image(self, logits: np.ndarray, image: SamImage) -> np.ndarray:
         """Logits at the image size; low-res logits cover the padded encoder frame."""

@@ -5,6 +5,11 @@ from physgraph_core.hookspecs import hookimpl
 
 @hookimpl
 def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
-    from . import geometric
+    from . import geometric, oracle
 
     geometric.register(registry)
+    oracle.register(registry)
+
+    from . import sam  # onnxruntime is imported only when the segmenter is built
+
+    sam.register(registry)

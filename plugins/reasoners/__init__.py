@@ -5,6 +5,7 @@ from physgraph_core.hookspecs import hookimpl
 
 @hookimpl
 def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
-    from . import rules
+    from . import litellm_reasoner, rules
 
     rules.register(registry)
+    litellm_reasoner.register(registry)

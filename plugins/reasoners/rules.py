@@ -31,6 +31,10 @@ class RulesReasonerConfig(PluginConfig):
     contact: float = 0.05  # m: gap under which two boxes touch
     drawer_height_share: float = 0.4  # a drawer front is lower than this share of its object
     max_front_share: float = 0.75  # a front covers less than this of its object face
+    knob_max_size: float = 0.09  # m: on a category with knobs, smaller round patches are knobs
+    knob_max_elongation: float = 2.0  # longest / shortest side of a knob patch
+    cap_max_size: float = 0.07  # m: a patch this small at a capped object's top is its cap
+    top_band: float = 0.15  # share of the object's height counted as its top
 
 
 def load_knowledge_base() -> dict[str, Any]:
@@ -88,29 +92,58 @@ class RulesReasoner(Reasoner):
     def reason(self, view: ReasoningView) -> ViewAnswer:
         name, category = self.categorize(view)
         cat = self.kb["categories"].get(category, {})
-        labels = self._part_labels(view, bool(cat.get("articulated")))
+        labels = self._part_labels(view, cat)
         answers = []
         handles = [p for p in view.parts if labels[p.index] == "handle"]
+        limits = cat.get("limits", {})
         for part in view.parts:
             label = labels[part.index]
             answer = PartAnswer(part.index, label, "fixed")
             if label == "front":
-                answer = self._front(view, part, handles)
+                answer = self._front(view, part, handles, cat.get("fronts", "auto"))
+            elif label == "knob":
+                answer = PartAnswer(part.index, "knob", "revolute")
+            elif label == "cap":
+                answer = PartAnswer(part.index, "cap", "revolute", spin_axis="up")
+            elif label == "lid":
+                answer = PartAnswer(part.index, "lid", "revolute", hinge=_lid_hinge(view, part))
+            if answer.motion != "fixed" and answer.label in limits:
+                answer.limits = (float(limits[answer.label][0]), float(limits[answer.label][1]))
             answer.materials = self._materials(cat, answer.label)
             answers.append(answer)
-        return ViewAnswer(name, answers, {"reasoner": "rules", "prior_category": category})
+        wall = cat.get("wall_m")
+        return ViewAnswer(name, answers, {"reasoner": "rules", "prior_category": category},
+                          wall_thickness_m=float(wall) if wall is not None else None,
+                          closed_shell=bool(cat.get("closed", False)))
 
-    def _part_labels(self, view: ReasoningView, articulated: bool) -> dict[int, str]:
+    def _part_labels(self, view: ReasoningView, cat: dict[str, Any]) -> dict[int, str]:
+        """Each part's label from its size, shape, orientation and place on the object;
+        the category says which movable parts to look for (``knobs``, ``top``)."""
         c = self.cfg
+        articulated = bool(cat.get("articulated"))
         up = view.up / np.linalg.norm(view.up)
         labels: dict[int, str] = {}
         biggest = max(view.parts, key=lambda p: p.area_px).index if view.parts else -1
+        top_part = cat.get("top")  # "lid" or "cap": the movable part on top
+        lo, hi = float(view.object_aabb.min @ up), float(view.object_aabb.max @ up)
+        lo, hi = min(lo, hi), max(lo, hi)  # up may point along a negative axis
         for p in view.parts:
             w, h = p.extent_2d
-            if min(w, h) < c.handle_thickness and max(w, h) < c.handle_max_length \
+            level = abs(p.normal @ up) > c.level_cos
+            height = float(p.centroid @ up)
+            at_top = height > hi - c.top_band * max(hi - lo, 1e-6)
+            if top_part == "cap" and at_top and max(w, h) < c.cap_max_size \
+                    and p.index != biggest:
+                labels[p.index] = "cap"
+            elif top_part == "lid" and level and at_top and _covers_top(p, view, up):
+                labels[p.index] = "lid"
+            elif cat.get("knobs") and p.index != biggest and max(w, h) < c.knob_max_size \
+                    and max(w, h) < c.knob_max_elongation * max(min(w, h), 1e-6) and not level:
+                labels[p.index] = "knob"
+            elif min(w, h) < c.handle_thickness and max(w, h) < c.handle_max_length \
                     and p.index != biggest:
                 labels[p.index] = "handle"
-            elif abs(p.normal @ up) > c.level_cos:
+            elif level:
                 labels[p.index] = "top"
             elif articulated and _is_panel(p) and _face_share(p, view) < self.cfg.max_front_share:
                 labels[p.index] = "front"
@@ -123,17 +156,23 @@ class RulesReasoner(Reasoner):
                     labels[p.index] = "leg"
         return labels
 
-    def _front(self, view: ReasoningView, part: PartView, handles: list[PartView]) -> PartAnswer:
-        """Door or drawer, from where its handle is and its shape."""
+    def _front(self, view: ReasoningView, part: PartView, handles: list[PartView],
+               kind: str = "auto") -> PartAnswer:
+        """Door or drawer, from where its handle is and its shape; a category whose fronts
+        slide (``fronts: "slide"``) has sliding doors, moving along the front's
+        horizontal edge."""
         h_axis, v_axis = in_plane_axes(part.normal, view.up, view.frame.pose)
         w, h = part.extent_2d
+        if kind == "slide":
+            return PartAnswer(part.index, "door", "prismatic", slide_edge=_edge_along(part, h_axis))
         handle = _handle_on(part, handles)
         offset = 0.0
         if handle is not None:
             offset = float((handle.centroid - part.centroid) @ h_axis) / max(w, 1e-6)
         if handle is not None and abs(offset) > self.cfg.side_offset:
             hinge_side = -np.sign(offset)  # hinge on the edge away from the handle
-            return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, h_axis, v_axis, hinge_side))
+            return PartAnswer(part.index, "door", "revolute",
+                              hinge=_hinge(part, hinge_side * h_axis, part.normal))
         up = view.up / np.linalg.norm(view.up)
         object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
         short = h < self.cfg.drawer_height_share * object_height  # drawers are short fronts
@@ -142,7 +181,7 @@ class RulesReasoner(Reasoner):
         # a tall front with no telling handle: hinge on the side nearer the object's edge
         rel = (part.centroid - view.object_aabb.center) @ h_axis
         side = 1.0 if rel > 0 else -1.0
-        return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, h_axis, v_axis, side))
+        return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, side * h_axis, part.normal))
 
     def _materials(self, cat: dict[str, Any], label: str) -> list[tuple[Material, float]]:
         table = cat.get("materials", {})
@@ -209,28 +248,55 @@ def _handle_on(part: PartView, handles: list[PartView]) -> PartView | None:
     return None
 
 
-def _hinge(part: PartView, h_axis: np.ndarray, v_axis: np.ndarray, side: float) -> tuple[int, int] | None:
-    """Start and end vertices of the hinge edge on ``side``, ordered by the right-hand rule.
-
-    The door opens towards its outward normal: the axis must satisfy
-    ``(axis x (centroid - origin)) . normal > 0``.
-    """
+def _hinge(part: PartView, toward: np.ndarray, opening: np.ndarray) -> tuple[int, int] | None:
+    """Start and end vertices of the part's edge farthest along ``toward``, ordered by the
+    right-hand rule so that the part swings out along ``opening``:
+    ``(axis x (centroid - origin)) . opening > 0``."""
     v3 = part.vertices_3d
     ok = np.nonzero(np.all(np.isfinite(v3), axis=1))[0]
     if len(ok) < 2:
         return None
-    rel = v3[ok] - part.centroid
-    along = rel @ h_axis * side
-    w = part.extent_2d[0]
-    edge = ok[along > along.max() - 0.2 * w]
+    toward = toward / np.linalg.norm(toward)
+    along = (v3[ok] - part.centroid) @ toward
+    span = float(np.ptp(along))
+    edge = ok[along > along.max() - 0.2 * max(span, 1e-6)]
     if len(edge) < 2:
         return None
-    height = (v3[edge] - part.centroid) @ v_axis
-    s, e = int(edge[np.argmin(height)]), int(edge[np.argmax(height)])
+    across = np.cross(opening, toward)
+    pos = (v3[edge] - part.centroid) @ across
+    s, e = int(edge[np.argmin(pos)]), int(edge[np.argmax(pos)])
     axis = v3[e] - v3[s]
-    if np.cross(axis, part.centroid - v3[s]) @ part.normal < 0:
+    if np.cross(axis, part.centroid - v3[s]) @ opening < 0:
         s, e = e, s
     return s, e
+
+
+def _lid_hinge(view: ReasoningView, part: PartView) -> tuple[int, int] | None:
+    """A lid is hinged along its back edge: the one farthest from the camera (a box is
+    opened from the side facing you), and opens upwards."""
+    up = view.up / np.linalg.norm(view.up)
+    away = part.centroid - view.frame.pose[:3, 3]
+    away = away - (away @ up) * up
+    if np.linalg.norm(away) < 1e-6:
+        away = view.frame.pose[:3, 1] - (view.frame.pose[:3, 1] @ up) * up  # looking down
+    return _hinge(part, away, up)
+
+
+def _edge_along(part: PartView, direction: np.ndarray) -> int | None:
+    """Index of the polygon edge most parallel to ``direction`` (the slide candidates)."""
+    e = part.edge_directions
+    if len(e) == 0:
+        return None
+    cos = np.abs(np.nan_to_num(e) @ direction)
+    return int(np.argmax(cos)) if cos.max() > 0.5 else None
+
+
+def _covers_top(p: PartView, view: ReasoningView, up: np.ndarray) -> bool:
+    """A level patch spanning most of the object's footprint (a lid, not a handle)."""
+    ext = np.abs(view.object_aabb.extent)
+    k = int(np.argmax(np.abs(up)))
+    footprint = float(np.prod([ext[i] for i in range(3) if i != k]))
+    return p.extent_2d[0] * p.extent_2d[1] > 0.4 * footprint
 
 
 def register(registry) -> None:  # type: ignore[no-untyped-def]
