@@ -27,7 +27,7 @@ BASELINE_STRIDE = 5  # every 5th frame: the baseline's whole-room masks are slow
 STAGES = ("load", "detect", "embed", "lift", "associate")
 
 
-def _components(detector: str) -> Any:
+def _components(detector: str, part_segmenter: str = "geometric") -> Any:
     from .pipeline.run import Components
     from .registry import load_registry
 
@@ -35,12 +35,12 @@ def _components(detector: str) -> Any:
     return Components(reg.create("detector", {"name": detector}, "detector"),
                       reg.create("embedder", {"name": "color_hist"}, "embedder"),
                       reg.create("map", {"name": "gaussian"}, "map"),
-                      reg.create("part_segmenter", {"name": "geometric"}, "part_segmenter"),
+                      reg.create("part_segmenter", {"name": part_segmenter}, "part_segmenter"),
                       reg.create("reasoner", {"name": "rules"}, "reasoner"))
 
 
-def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int = 1
-              ) -> dict[str, Any]:
+def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int = 1,
+              part_segmenter: str = "geometric") -> dict[str, Any]:
     """One benchmark run: timings, memory and metrics for ``detector`` on a scene (every
     ``stride``-th frame)."""
     from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
@@ -51,7 +51,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
     from .point_sets import graph_points
 
     src = SceneFolderSource(SceneFolderConfig(path=scene_dir, stride=stride))
-    comps = _components(detector)
+    comps = _components(detector, part_segmenter)
     src.load_gt_ids = comps.need_ground_truth_ids()
     builder = SceneGraphBuilder(comps, up=src.up, frame_lookup=src.frame)
     load_s = 0.0
@@ -66,7 +66,8 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
     stage = {k: 1000.0 * v / n for k, v in builder.perception.stage_seconds.items()}
     stage["load"] = 1000.0 * load_s / n
     out: dict[str, Any] = {
-        "scene": Path(scene_dir).name, "detector": detector, "frames": len(src),
+        "scene": Path(scene_dir).name, "detector": detector, "part_segmenter": part_segmenter,
+        "frames": len(src),
         "stride": stride,
         "fps": len(src) / perception_s if perception_s > 0 else None,
         "perception_ms_per_frame": 1000.0 * perception_s / n,
@@ -87,12 +88,12 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
     return out
 
 
-def _isolated(scene_dir: str, detector: str, reasoning: bool, stride: int = 1
-              ) -> dict[str, Any]:
+def _isolated(scene_dir: str, detector: str, reasoning: bool, stride: int = 1,
+              part_segmenter: str = "geometric") -> dict[str, Any]:
     """``run_scene`` in a fresh process, so ``peak_rss_mb`` is that run's alone."""
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(1) as pool:
-        return pool.apply(run_scene, (scene_dir, detector, reasoning, stride))
+        return pool.apply(run_scene, (scene_dir, detector, reasoning, stride, part_segmenter))
 
 
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -112,14 +113,58 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
             if "segmentation" in r.get("metrics", {})]
     if ious:
         out["instance_iou"] = float(np.mean(ious))
+    mious = [r["metrics"]["segmentation"]["miou"] for r in runs
+             if r.get("metrics", {}).get("segmentation", {}).get("miou") is not None]
+    if mious:
+        out["semantic_miou"] = float(np.mean(mious))
+    gt_objects = [r["objects_gt"] for r in runs if "objects_gt" in r]
+    if gt_objects:
+        out["objects_gt"] = sum(gt_objects)
+    art = [r["metrics"]["articulation"] for r in runs if "articulation" in r.get("metrics", {})]
+    if art:
+        out["articulation"] = pooled_articulation(art)
+    mass = [r["metrics"]["mass"] for r in runs if "mass" in r.get("metrics", {})]
+    if mass:
+        out["mass"] = pooled_mass(mass)
+    reason = [r["reasoning_ms_per_object"] for r in runs if "reasoning_ms_per_object" in r]
+    if reason:
+        out["reasoning_ms_per_object"] = float(np.mean(reason))
+    return out
+
+
+def _weighted(rows: list[dict[str, Any]], key: str, weight: str) -> float | None:
+    pairs = [(r[key], r[weight]) for r in rows if r.get(key) is not None and r.get(weight)]
+    total = sum(w for _, w in pairs)
+    return sum(v * w for v, w in pairs) / total if total else None
+
+
+def pooled_articulation(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The suite's articulation table: every GT joint of every scene counts once (type
+    accuracy over all GT joints; MD over all revolute pairs; OE over all matched pairs)."""
+    n_gt = sum(r["n_gt"] for r in rows)
+    return {
+        "n_pred": sum(r["n_pred"] for r in rows), "n_gt": n_gt,
+        "n_matched": sum(r["n_matched"] for r in rows),
+        "joint_type_accuracy": sum(r.get("n_type_correct", 0) for r in rows) / n_gt
+        if n_gt else None,
+        "hinge_min_distance_m": _weighted(rows, "hinge_min_distance_m", "n_revolute_pairs"),
+        "orientation_error_deg": _weighted(rows, "orientation_error_deg", "n_matched"),
+    }
+
+
+def pooled_mass(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The suite's mass errors: per-scene means weighted by the objects evaluated."""
+    out: dict[str, Any] = {k: _weighted(rows, k, "n_evaluated") for k in ("ade", "alde", "ape",
+                                                                           "mnre")}
+    out["n_evaluated"] = sum(r.get("n_evaluated", 0) for r in rows)
     return out
 
 
 def run_bench(suite: str, out: Path, data: Path | None = None,
               detectors: Sequence[str] = DEFAULT_DETECTORS, scaling: bool = True,
               isolate: bool = True, reasoning: bool = True, progress: bool = True,
-              baseline: Sequence[str] = BASELINE, baseline_stride: int = BASELINE_STRIDE
-              ) -> dict[str, Any]:
+              baseline: Sequence[str] = BASELINE, baseline_stride: int = BASELINE_STRIDE,
+              part_segmenter: str = "geometric") -> dict[str, Any]:
     """Benchmark ``suite`` (made under ``data`` if missing) and write ``out/bench.json``.
 
     ``detectors`` run on every frame (timings, memory, metrics); the ``baseline``
@@ -137,9 +182,11 @@ def run_bench(suite: str, out: Path, data: Path | None = None,
         for det in detectors:
             if progress:
                 print(f"[bench] {recipe.name} detector={det}")
-            runs[det].append(run(str(data / suite / recipe.name), det, reasoning, 1))
+            runs[det].append(run(str(data / suite / recipe.name), det, reasoning, 1,
+                                 part_segmenter))
     result: dict[str, Any] = {
         "suite": suite,
+        "part_segmenter": part_segmenter,
         "machine": {"cpus": multiprocessing.cpu_count(), "platform": platform.platform(),
                     "python": platform.python_version()},
         **summarise(runs[detectors[0]]),

@@ -41,3 +41,19 @@ def test_summarise_weights_by_frames() -> None:
     assert s["fps"] == pytest.approx(40 / (1.0 + 1.5))  # 40 frames in 2.5 s
     assert s["per_stage_ms"]["detect"] == pytest.approx((10 * 10 + 30 * 2) / 40)
     assert s["peak_rss_mb"] == 9.0 and s["objects"] == 5
+
+
+def test_suite_articulation_counts_every_ground_truth_joint_once() -> None:
+    from physgraph_core.benchmark import pooled_articulation, pooled_mass
+
+    a = {"n_pred": 3, "n_gt": 4, "n_matched": 3, "n_type_correct": 3, "n_revolute_pairs": 1,
+         "hinge_min_distance_m": 0.10, "orientation_error_deg": 2.0}
+    b = {"n_pred": 1, "n_gt": 1, "n_matched": 1, "n_type_correct": 0, "n_revolute_pairs": 3,
+         "hinge_min_distance_m": 0.02, "orientation_error_deg": 8.0}
+    p = pooled_articulation([a, b])
+    assert p["joint_type_accuracy"] == 3 / 5  # not the mean of 0.75 and 0.0
+    assert p["hinge_min_distance_m"] == (0.10 * 1 + 0.02 * 3) / 4
+    assert p["orientation_error_deg"] == (2.0 * 3 + 8.0 * 1) / 4
+    m = pooled_mass([{"alde": 1.0, "mnre": 0.5, "ade": 1, "ape": 1, "n_evaluated": 1},
+                     {"alde": 0.0, "mnre": 1.0, "ade": 0, "ape": 0, "n_evaluated": 3}])
+    assert m["alde"] == 0.25 and m["mnre"] == 0.875 and m["n_evaluated"] == 4

@@ -51,7 +51,8 @@ class _Fixed(Embedder):
 
 def _perception(vecs: list[np.ndarray], **assoc: float) -> Perception:
     gmap = load_registry().create("map", {"name": "gaussian", "stride": 1})
-    return Perception(_Boxes(), _Fixed(vecs), gmap, AssociationParams(**assoc), KeyframeParams(count=3))
+    return Perception(_Boxes(), _Fixed(vecs), gmap, AssociationParams(**assoc),
+                      KeyframeParams(count=3, min_gap=0))
 
 
 def test_association_merges_overlapping_and_keeps_separate_objects() -> None:
@@ -64,6 +65,22 @@ def test_association_merges_overlapping_and_keeps_separate_objects() -> None:
     right = next(o for o in objs if o.label == "right")
     # key frames: the 3 largest masks (the right mask grows with the frame index)
     assert sorted(k.frame_index for k in right.keyframes) == [2, 3, 4]
+
+
+def test_key_frames_are_kept_min_gap_frames_apart() -> None:
+    """Of a run of neighbouring frames only the largest view stays; views of other
+    moments of the scan take the other slots."""
+    from physgraph_core.pipeline.perception import KeyframeCandidate, TrackedObject
+
+    p = _perception([np.array([1.0, 0.0]), np.array([0.0, 1.0])])
+    p.kf = KeyframeParams(count=3, min_gap=10)
+    obj = TrackedObject(1, None, np.zeros(2), None)  # type: ignore[arg-type]
+    mask = np.zeros((2, 2), bool)
+    areas = {0: 50, 3: 80, 6: 70, 20: 40, 24: 45, 40: 30, 55: 10}
+    for frame, area in areas.items():
+        p._push_keyframe(obj, KeyframeCandidate(area, frame, 1.0, mask))
+    # 0, 3, 6 are one moment (3 is its best view); 20 and 24 another (24); 40, 55 alone
+    assert sorted(k.frame_index for k in obj.keyframes) == [3, 24, 40]
 
 
 def test_score_below_delta_s_starts_a_new_object() -> None:

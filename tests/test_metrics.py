@@ -186,14 +186,17 @@ def test_mass_metrics_hand_worked() -> None:
     assert m["n_evaluated"] == 2 and m["n_invalid_pred"] == 0
 
 
-def test_mass_point_estimate_is_the_range_mean_and_zero_predictions_are_counted() -> None:
-    # range (1, 3) -> point estimate 2 (mass_kg 7 ignored); truth 4 -> ALDE = ln 2
-    ranged = obj("p", "x", mass=7.0, mass_range_kg=(1.0, 3.0))
+def test_mass_point_estimate_is_the_stated_mass_else_the_range_mean() -> None:
+    # mass 8 with a range (1, 3): scored at 8; truth 4 -> ALDE = ln 2
+    stated = obj("p", "x", mass=8.0, mass_range_kg=(1.0, 3.0))
+    # range only (mass 0): scored at the mean 2; truth 4 -> ALDE = ln 2
+    range_only = obj("r", "z", mass=0.0, mass_range_kg=(1.0, 3.0))
     zero = obj("q", "y", mass=0.0)
-    m = mass_metrics([(ranged, obj("a", "x", mass=4.0)), (zero, obj("b", "y", mass=1.0))])
-    assert m["ade"] == pytest.approx(2.0)
+    m = mass_metrics([(stated, obj("a", "x", mass=4.0)), (range_only, obj("c", "z", mass=4.0)),
+                      (zero, obj("b", "y", mass=1.0))])
+    assert m["ade"] == pytest.approx((4.0 + 2.0) / 2)
     assert m["alde"] == pytest.approx(math.log(2))
-    assert m["n_evaluated"] == 1 and m["n_invalid_pred"] == 1
+    assert m["n_evaluated"] == 2 and m["n_invalid_pred"] == 1
 
 
 # --- articulation -------------------------------------------------------------------------

@@ -39,6 +39,7 @@ def _table(result: dict[str, Any]) -> None:
                            "-" if iou is None else f"{100 * iou:.1f}",
                            "-" if rms is None else f"{rms:.0f}")
     console.print(scenes)
+    _physics_table(console, result)
     if "baseline" in result:
         b = result["baseline"]
         line = ", ".join(f"{d} {100 * v:.1f} %" if v is not None else f"{d} -"
@@ -51,6 +52,33 @@ def _table(result: dict[str, Any]) -> None:
                       f"(ratio {s['ratio_large_to_small']:.2f}); association "
                       f"{s['associate_ms_per_frame'][0]:.2f} -> "
                       f"{s['associate_ms_per_frame'][-1]:.2f} ms")
+
+
+def _fmt(v: Any, scale: float = 1.0, digits: int = 2) -> str:
+    return "-" if v is None else f"{scale * v:.{digits}f}"
+
+
+def _physics_table(console: Any, result: dict[str, Any]) -> None:
+    """The paper's articulation and mass tables, one row per detector."""
+    from rich.table import Table
+
+    rows = [(d, r) for d, r in result["detectors"].items() if "articulation" in r]
+    if not rows:
+        return
+    t = Table(title=f"articulation and mass (part segmenter {result.get('part_segmenter')})")
+    for col in ("detector", "objects / GT", "semantic mIoU %", "Pred # / Total #",
+                "joint type acc %", "MD cm", "OE deg", "ALDE", "MnRE", "APE",
+                "reasoning ms/object"):
+        t.add_column(col, justify="right")
+    for det, d in rows:
+        a, m = d["articulation"], d.get("mass", {})
+        t.add_row(det, f"{d['objects']} / {d.get('objects_gt', '-')}",
+                  _fmt(d.get("semantic_miou"), 100, 1), f"{a['n_pred']} / {a['n_gt']}",
+                  _fmt(a["joint_type_accuracy"], 100, 1), _fmt(a["hinge_min_distance_m"], 100),
+                  _fmt(a["orientation_error_deg"]), _fmt(m.get("alde"), digits=3),
+                  _fmt(m.get("mnre"), digits=3), _fmt(m.get("ape"), digits=3),
+                  _fmt(d.get("reasoning_ms_per_object"), digits=0))
+    console.print(t)
 
 
 def main(cmd: str, argv: list[str]) -> int:
@@ -67,13 +95,16 @@ def main(cmd: str, argv: list[str]) -> int:
                     help="detectors compared on instance IoU (empty: skip)")
     ap.add_argument("--baseline-stride", type=int, default=BASELINE_STRIDE)
     ap.add_argument("--no-reasoning", action="store_true", help="perception only")
+    ap.add_argument("--part-segmenter", default="geometric",
+                    help="part segmenter of the reasoning stage (geometric, oracle, sam)")
     ap.add_argument("--no-isolate", action="store_true",
                     help="run in this process (faster; peak memory then covers all runs)")
     args = ap.parse_args(argv)
     result = run_bench(args.suite, args.out, args.data, args.detectors,
                        scaling=not args.no_scaling, isolate=not args.no_isolate,
                        reasoning=not args.no_reasoning, baseline=args.baseline,
-                       baseline_stride=args.baseline_stride)
+                       baseline_stride=args.baseline_stride,
+                       part_segmenter=args.part_segmenter)
     _table(result)
     print(f"wrote {args.out / 'bench.json'}")
     return 0

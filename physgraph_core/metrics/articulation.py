@@ -86,6 +86,8 @@ def articulation_metrics(pred_objects: list[ObjectNode], gt_objects: list[Object
         "n_pred": n_pred,
         "n_gt": n_gt,
         "n_matched": len(matches),
+        "n_type_correct": correct,
+        "n_revolute_pairs": len(dists),
         "joint_type_accuracy": correct / n_gt if n_gt else None,
         "hinge_min_distance_m": float(np.mean(dists)) if dists else None,
         "orientation_error_deg": float(np.mean(angles)) if angles else None,

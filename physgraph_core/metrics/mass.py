@@ -1,8 +1,10 @@
 """Mass metrics as NeRF2Physics ``evaluation.py``: ADE, ALDE, APE, MnRE.
 
-Over the matched object pairs. The point estimate of a prediction is the mean of its
-predicted range ``mass_range_kg`` when it has one (NeRF2Physics predicts a range and
-averages it), else ``mass_kg``. With point estimate ``p`` and truth ``g`` (kg):
+Over the matched object pairs. The point estimate of a prediction is its ``mass_kg``;
+a prediction that states only a range (``mass_kg`` not > 0, as NeRF2Physics predicts a
+range and averages it) is scored at the range's mean. A range is a plausible span, often
+skewed (a 20 % chance of steel among wooden candidates), and its arithmetic mean is not
+the estimate a method states. With point estimate ``p`` and truth ``g`` (kg):
 ADE = mean |p - g|; ALDE = mean |ln p - ln g|; APE = mean |p - g| / g;
 MnRE = mean min(p / g, g / p). Logs and ratios need positive masses: a pair whose truth
 is not > 0 has no ground truth and is left out; a pair whose prediction is not > 0 is
@@ -19,8 +21,8 @@ from ..types import ObjectNode
 
 
 def point_estimate(obj: ObjectNode) -> float:
-    """Mean of the predicted mass range when there is one, else the mass (kg)."""
-    if obj.mass_range_kg is not None:
+    """The predicted mass; for a range-only prediction, the range's mean (kg)."""
+    if obj.mass_kg <= 0 and obj.mass_range_kg is not None:
         return float(np.mean(obj.mass_range_kg))
     return float(obj.mass_kg)
 

@@ -50,12 +50,15 @@ def _unit(v: np.ndarray) -> np.ndarray | None:
 
 
 def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
-               up: np.ndarray | None = None) -> Joint | None:
-    """The 3D joint an answer describes, or None when it is fixed or not liftable."""
+               up: np.ndarray | None = None, support_normal: np.ndarray | None = None
+               ) -> Joint | None:
+    """The 3D joint an answer describes, or None when it is fixed or not liftable.
+    ``support_normal``: the normal of the panel a knob sits on (better fitted than the
+    knob's own few pixels); see ``support_normal``."""
     if answer.motion == "revolute":
         limits = answer.limits or DEFAULT_REVOLUTE_LIMITS
         if answer.hinge is None:  # knob or cap: axis normal to the supporting plane
-            axis = view.normal.copy()
+            axis = view.normal.copy() if support_normal is None else support_normal.copy()
             if answer.spin_axis == "up" and up is not None:
                 axis = np.asarray(up, np.float64) / np.linalg.norm(up)
             return Joint("revolute", axis, view.centroid.copy(), limits)
@@ -80,6 +83,20 @@ def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
             travel = 0.9 * _extent_along(view, axis)
         return Joint("prismatic", axis, view.centroid.copy(), answer.limits or (0.0, travel))
     return None
+
+
+def support_normal(view_parts: list[PartView], part: PartView,
+                   max_angle_deg: float = 35.0) -> np.ndarray | None:
+    """Normal of the largest other patch facing about the same way as ``part`` (the
+    panel a knob is mounted on), or None."""
+    cos = np.cos(np.radians(max_angle_deg))
+    best = None
+    for p in view_parts:
+        if p.index != part.index and p.area_px > 4 * part.area_px \
+                and float(p.normal @ part.normal) > cos:
+            if best is None or p.area_px > best.area_px:
+                best = p
+    return None if best is None else best.normal
 
 
 def _extent_along(view: PartView, axis: np.ndarray) -> float:
@@ -173,13 +190,17 @@ def majority_label(track: PartTrack) -> str:
 
 
 def aggregate_joint(track: PartTrack) -> Joint | None:
-    """Majority motion type over the track; the most consistent joint of that type."""
+    """The majority motion among the observations that agree with the track's label (a
+    part called a drawer moves like the views that called it a drawer); ties go to the
+    moving type, since a view that missed the motion says less than one that saw it.
+    The joint kept is the most consistent of that type."""
+    label = majority_label(track)
+    agreeing = [o for o in track.observations if o.answer.label == label]
     votes: dict[str, int] = {}
-    for o in track.observations:
+    for o in agreeing:
         votes[o.answer.motion] = votes.get(o.answer.motion, 0) + 1
-    motion = max(sorted(votes), key=lambda m: votes[m])
-    joints = [o.joint for o in track.observations
-              if o.joint is not None and o.joint.type == motion]
+    motion = max(sorted(votes), key=lambda m: (votes[m], m != "fixed"))
+    joints = [o.joint for o in agreeing if o.joint is not None and o.joint.type == motion]
     return most_consistent(joints) if joints else None
 
 

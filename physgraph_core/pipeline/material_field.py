@@ -12,10 +12,8 @@
 4. Shell objects (furniture, appliances, containers: the reasoner gives a wall
    thickness ``t``) are hollow, and counting every occupied voxel as solid overestimates
    them by one to two orders of magnitude. Their mass is the seen surface area times ``t``
-   times the density of the surface's material: the surface is measured on a fine grid
-   (``surface_cell_m``), each cell counting ``c^2 / (|n_x| + |n_y| + |n_z|)`` of area (the
-   expected cells a plane of normal ``n`` crosses per unit area is that sum over ``c^2``),
-   labelled with the majority material of its Gaussians. A closed shell (cabinet,
+   times the density of the surface's material: the surface is measured as the occupied
+   squares of a fine grid (``surface_cell_m``) in the local plane of each 10 cm block. A closed shell (cabinet,
    appliance, box) counts at least its box's six faces, since its back and underside are
    never seen. The range spans the thickness uncertainty and the material candidates.
 """
@@ -137,7 +135,7 @@ def voxel_field(g: Gaussians, gaussian_material: np.ndarray, n_materials: int, a
     return np.asarray(occ_centers), np.asarray(occ_labels, dtype=np.int64), vol
 
 
-def density_bounds(cands: list[tuple[Material, float]], share: float = 0.15) -> tuple[float, float]:
+def density_bounds(cands: list[tuple[Material, float]], share: float = 0.25) -> tuple[float, float]:
     """The ``share`` and ``1 - share`` quantiles of the candidates' density, weighted by
     their probabilities: the plausible span (a 10 % outsider such as steel among wood
     candidates does not stretch a wooden cabinet's range tenfold)."""
@@ -195,23 +193,44 @@ class SurfaceField:
 
 
 def surface_field(g: Gaussians, gaussian_material: np.ndarray, materials: list[Material],
-                  cell: float) -> SurfaceField:
-    """Area of the surface the Gaussians cover, per material (module docstring, 4)."""
+                  cell: float, block: float = 0.1) -> SurfaceField:
+    """Area of the surface the Gaussians cover, per material (module docstring, 4).
+
+    The means are cut into ``block``-sized cubes; inside each, they are projected onto
+    their best-fit plane and the occupied ``cell`` squares of that plane are counted. A
+    grid in the surface's own plane measures the same area whatever the surface's
+    orientation (counting 3D cells would not: a slanted plane crosses more of them), and
+    with cells twice the sample spacing every covered square holds a sample. A block's
+    area goes to its materials in proportion to their Gaussians.
+    """
     area = np.zeros(len(materials))
     if len(g) == 0:
         return SurfaceField(materials, area)
-    keys = np.floor(g.means.astype(np.float64) / cell).astype(np.int64)
+    means = g.means.astype(np.float64)
+    keys = np.floor(means / block).astype(np.int64)
     _, inverse = np.unique(keys, axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
-    n_cells = int(inverse.max()) + 1
-    # each Gaussian's normal: its covariance's smallest axis (flat splats on the surface)
-    _, vecs = np.linalg.eigh(g.covariances.astype(np.float64))
-    l1 = np.abs(vecs[:, :, 0]).sum(axis=1)  # |n_x| + |n_y| + |n_z| in [1, sqrt 3]
-    mean_l1 = np.bincount(inverse, l1, n_cells) / np.bincount(inverse, None, n_cells)
-    votes = np.zeros((n_cells, len(materials)))
-    np.add.at(votes, (inverse, gaussian_material), 1.0)
-    label = votes.argmax(axis=1)
-    np.add.at(area, label, cell * cell / mean_l1)
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.flatnonzero(np.diff(inverse[order])) + 1
+    blocks, counts = [], []
+    for idx in np.split(order, bounds):
+        pts = means[idx]
+        if len(pts) >= 3:
+            centred = pts - pts.mean(axis=0)
+            _, vecs = np.linalg.eigh(centred.T @ centred)
+            uv = centred @ vecs[:, 1:]  # the two largest axes span the plane
+        else:
+            uv = pts[:, :2]
+        _, n = np.unique(np.floor(uv / cell).astype(np.int64), axis=0, return_counts=True)
+        blocks.append(idx)
+        counts.append(n)
+    # a square cut by a block's edge is partly covered: it counts its share of the
+    # samples a fully covered square holds (the 90th percentile over the object)
+    full = max(float(np.percentile(np.concatenate(counts), 90)), 1.0)
+    for idx, n in zip(blocks, counts):
+        covered = float(np.minimum(n / full, 1.0).sum())
+        share = np.bincount(gaussian_material[idx], minlength=len(materials)) / len(idx)
+        area += covered * cell * cell * share
     return SurfaceField(materials, area)
 
 

@@ -26,6 +26,7 @@ class AssociationParams:
 class KeyframeParams:
     count: int = 3  # key frames per object
     min_score: float = 0.5  # detections below this confidence are never key frames
+    min_gap: int = 15  # frames: key frames of one object at least this far apart (0 = off)
 
 
 MASS_MODELS = ("auto", "voxel")

@@ -220,7 +220,17 @@ class Perception:
         self._push_keyframe(obj, KeyframeCandidate(det.area, frame_index, det.score, det.mask))
 
     def _push_keyframe(self, obj: TrackedObject, cand: KeyframeCandidate) -> None:
-        """Keep the ``count`` largest-mask detections (a min-heap by area)."""
+        """Keep the ``count`` largest-mask detections (a min-heap by area), at least
+        ``min_gap`` frames apart: consecutive frames show the same parts from the same
+        side, while views from different moments of the scan show the parts one hides."""
+        near = [k for k in obj.keyframes
+                if abs(k.frame_index - cand.frame_index) < self.kf.min_gap]
+        if near:
+            if all(cand > k for k in near):  # a better view of the same moment
+                obj.keyframes = [k for k in obj.keyframes if all(k is not n for n in near)]
+                heapq.heapify(obj.keyframes)
+                heapq.heappush(obj.keyframes, cand)
+            return
         if len(obj.keyframes) < self.kf.count:
             heapq.heappush(obj.keyframes, cand)
         elif cand > obj.keyframes[0]:

@@ -21,6 +21,7 @@ from .articulation import (
     group_parts,
     majority_label,
     lift_joint,
+    support_normal,
 )
 from .material_field import (
     MaterialField,
@@ -63,7 +64,9 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
             if ans is None:
                 continue
             pts = pv.points if pv.points is not None else np.zeros((0, 3))
-            observations.append(PartObservation(pv, ans, lift_joint(pv, ans, obj.aabb, up), pts))
+            support = support_normal(view.parts, pv) if ans.hinge is None else None
+            joint = lift_joint(pv, ans, obj.aabb, up, support)
+            observations.append(PartObservation(pv, ans, joint, pts))
         views.append((frame, view))
     tracks = group_parts(observations)
     parts = [_part_node(object_id, i, t) for i, t in enumerate(tracks)]

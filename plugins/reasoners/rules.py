@@ -96,6 +96,7 @@ class RulesReasoner(Reasoner):
         answers = []
         handles = [p for p in view.parts if labels[p.index] == "handle"]
         limits = cat.get("limits", {})
+        up = view.up / np.linalg.norm(view.up)
         for part in view.parts:
             label = labels[part.index]
             answer = PartAnswer(part.index, label, "fixed")
@@ -107,6 +108,9 @@ class RulesReasoner(Reasoner):
                 answer = PartAnswer(part.index, "cap", "revolute", spin_axis="up")
             elif label == "lid":
                 answer = PartAnswer(part.index, "lid", "revolute", hinge=_lid_hinge(view, part))
+            elif label == "open_drawer":  # seen from above: slides along the front's normal
+                answer = PartAnswer(part.index, "drawer", "prismatic",
+                                    slide_edge=_edge_along(part, _front_normal(view, up)))
             if answer.motion != "fixed" and answer.label in limits:
                 answer.limits = (float(limits[answer.label][0]), float(limits[answer.label][1]))
             answer.materials = self._materials(cat, answer.label)
@@ -127,6 +131,8 @@ class RulesReasoner(Reasoner):
         top_part = cat.get("top")  # "lid" or "cap": the movable part on top
         lo, hi = float(view.object_aabb.min @ up), float(view.object_aabb.max @ up)
         lo, hi = min(lo, hi), max(lo, hi)  # up may point along a negative axis
+        lid_index = _lid_candidate(view, up, hi - c.top_band * max(hi - lo, 1e-6)) \
+            if top_part == "lid" else None
         for p in view.parts:
             w, h = p.extent_2d
             level = abs(p.normal @ up) > c.level_cos
@@ -135,17 +141,23 @@ class RulesReasoner(Reasoner):
             if top_part == "cap" and at_top and max(w, h) < c.cap_max_size \
                     and p.index != biggest:
                 labels[p.index] = "cap"
-            elif top_part == "lid" and level and at_top and _covers_top(p, view, up):
+            elif top_part == "lid" and p.index == lid_index:
                 labels[p.index] = "lid"
+            elif cat.get("leaf") and p.index == biggest and not level:
+                labels[p.index] = "front"  # a door leaf is the object itself
             elif cat.get("knobs") and p.index != biggest and max(w, h) < c.knob_max_size \
                     and max(w, h) < c.knob_max_elongation * max(min(w, h), 1e-6) and not level:
                 labels[p.index] = "knob"
             elif min(w, h) < c.handle_thickness and max(w, h) < c.handle_max_length \
                     and p.index != biggest:
                 labels[p.index] = "handle"
+            elif level and cat.get("drawers") and _below_top(p, up, hi) \
+                    and _edge_along(p, _front_normal(view, up)) is not None:
+                labels[p.index] = "open_drawer"  # an open drawer's floor, below the top
             elif level:
                 labels[p.index] = "top"
-            elif articulated and _is_panel(p) and _face_share(p, view) < self.cfg.max_front_share:
+            elif articulated and cat.get("fronts") != "none" and _is_panel(p) \
+                    and _face_share(p, view) < self.cfg.max_front_share:
                 labels[p.index] = "front"
             else:
                 labels[p.index] = "body"
@@ -165,6 +177,10 @@ class RulesReasoner(Reasoner):
         w, h = part.extent_2d
         if kind == "slide":
             return PartAnswer(part.index, "door", "prismatic", slide_edge=_edge_along(part, h_axis))
+        up = view.up / np.linalg.norm(view.up)
+        if kind == "drop":  # an oven door: hinged along its bottom edge, opening down
+            down = -(up - (up @ part.normal) * part.normal)
+            return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, down, part.normal))
         handle = _handle_on(part, handles)
         offset = 0.0
         if handle is not None:
@@ -173,7 +189,6 @@ class RulesReasoner(Reasoner):
             hinge_side = -np.sign(offset)  # hinge on the edge away from the handle
             return PartAnswer(part.index, "door", "revolute",
                               hinge=_hinge(part, hinge_side * h_axis, part.normal))
-        up = view.up / np.linalg.norm(view.up)
         object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
         short = h < self.cfg.drawer_height_share * object_height  # drawers are short fronts
         if short and (w >= 1.2 * h or handle is not None):
@@ -271,10 +286,49 @@ def _hinge(part: PartView, toward: np.ndarray, opening: np.ndarray) -> tuple[int
     return s, e
 
 
+def _front_normal(view: ReasoningView, up: np.ndarray) -> np.ndarray:
+    """The way the object faces: the normal of its largest upright patch (its fronts and
+    drawers slide along it); the direction to the camera when no patch is upright."""
+    upright = [p for p in view.parts if abs(float(p.normal @ up)) < 0.3]
+    if upright:
+        n = max(upright, key=lambda p: p.area_px).normal
+    else:
+        n = view.frame.pose[:3, 3] - view.object_aabb.center
+    n = n - (n @ up) * up
+    return n / max(float(np.linalg.norm(n)), 1e-9)
+
+
+def _below_top(p: PartView, up: np.ndarray, top: float, margin: float = 0.03) -> bool:
+    """The patch lies entirely below the object's top surface (inside it: a drawer's
+    floor or a shelf, not the top itself)."""
+    pts = p.points if p.points is not None and len(p.points) else p.centroid[None]
+    return float(np.percentile(pts @ up, 98)) < top - margin
+
+
+def _lid_candidate(view: ReasoningView, up: np.ndarray, top_from: float) -> int | None:
+    """The lid: the highest large patch reaching the object's top band, level when
+    closed, tilted when open (so not found by orientation alone)."""
+    ext = np.abs(view.object_aabb.extent)
+    k = int(np.argmax(np.abs(up)))
+    footprint = float(np.prod([ext[i] for i in range(3) if i != k]))
+    best, best_h = None, -np.inf
+    for p in view.parts:
+        pts = p.points if p.points is not None and len(p.points) else p.centroid[None]
+        top = float(np.percentile(pts @ up, 98))
+        big = p.extent_2d[0] * p.extent_2d[1] > 0.3 * footprint
+        if big and top > top_from and float(p.centroid @ up) > best_h:
+            best, best_h = p.index, float(p.centroid @ up)
+    return best
+
+
 def _lid_hinge(view: ReasoningView, part: PartView) -> tuple[int, int] | None:
-    """A lid is hinged along its back edge: the one farthest from the camera (a box is
-    opened from the side facing you), and opens upwards."""
+    """A lid is hinged along its back edge. An open lid slopes up from it: the hinge is
+    its lowest edge. A closed one gives no sign: the edge farthest from the camera (a box
+    is opened from the side facing you). It opens upwards."""
     up = view.up / np.linalg.norm(view.up)
+    downhill = -(up - (up @ part.normal) * part.normal)
+    if np.linalg.norm(downhill) > 0.3:  # tilted by more than ~17 degrees: open
+        return _hinge(part, downhill, part.normal if part.normal @ up > 0 else -part.normal)
     away = part.centroid - view.frame.pose[:3, 3]
     away = away - (away @ up) * up
     if np.linalg.norm(away) < 1e-6:
@@ -289,14 +343,6 @@ def _edge_along(part: PartView, direction: np.ndarray) -> int | None:
         return None
     cos = np.abs(np.nan_to_num(e) @ direction)
     return int(np.argmax(cos)) if cos.max() > 0.5 else None
-
-
-def _covers_top(p: PartView, view: ReasoningView, up: np.ndarray) -> bool:
-    """A level patch spanning most of the object's footprint (a lid, not a handle)."""
-    ext = np.abs(view.object_aabb.extent)
-    k = int(np.argmax(np.abs(up)))
-    footprint = float(np.prod([ext[i] for i in range(3) if i != k]))
-    return p.extent_2d[0] * p.extent_2d[1] > 0.4 * footprint
 
 
 def register(registry) -> None:  # type: ignore[no-untyped-def]
