@@ -19,6 +19,8 @@ pipeline:
     delta_s: 0.25
   keyframes:
     count: 3
+    min_view_change_m: 0.25  # key frames of one object: camera moved this far ...
+    min_view_change_deg: 15.0  # ... or turned this much between them
   mass:
     n_voxels: 64
     model: auto  # auto: shells (the reasoner gives a wall thickness) by surface; voxel: paper

@@ -52,7 +52,7 @@ class _Fixed(Embedder):
 def _perception(vecs: list[np.ndarray], **assoc: float) -> Perception:
     gmap = load_registry().create("map", {"name": "gaussian", "stride": 1})
     return Perception(_Boxes(), _Fixed(vecs), gmap, AssociationParams(**assoc),
-                      KeyframeParams(count=3, min_gap=0))
+                      KeyframeParams(count=3, min_view_change_m=0.0, min_view_change_deg=0.0))
 
 
 def test_association_merges_overlapping_and_keeps_separate_objects() -> None:
@@ -67,20 +67,22 @@ def test_association_merges_overlapping_and_keeps_separate_objects() -> None:
     assert sorted(k.frame_index for k in right.keyframes) == [2, 3, 4]
 
 
-def test_key_frames_are_kept_min_gap_frames_apart() -> None:
-    """Of a run of neighbouring frames only the largest view stays; views of other
-    moments of the scan take the other slots."""
+def test_key_frames_come_from_different_views() -> None:
+    """Of neighbouring views only the largest mask stays; other views take the other
+    slots (the camera moves 0.1 m per frame here; views 0.25 m apart differ)."""
     from physgraph_core.pipeline.perception import KeyframeCandidate, TrackedObject
 
     p = _perception([np.array([1.0, 0.0]), np.array([0.0, 1.0])])
-    p.kf = KeyframeParams(count=3, min_gap=10)
+    p.kf = KeyframeParams(count=3, min_view_change_m=0.25, min_view_change_deg=15.0)
     obj = TrackedObject(1, None, np.zeros(2), None)  # type: ignore[arg-type]
     mask = np.zeros((2, 2), bool)
-    areas = {0: 50, 3: 80, 6: 70, 20: 40, 24: 45, 40: 30, 55: 10}
+    areas = {0: 50, 1: 80, 2: 70, 5: 40, 6: 45, 9: 30, 12: 10}
     for frame, area in areas.items():
-        p._push_keyframe(obj, KeyframeCandidate(area, frame, 1.0, mask))
-    # 0, 3, 6 are one moment (3 is its best view); 20 and 24 another (24); 40, 55 alone
-    assert sorted(k.frame_index for k in obj.keyframes) == [3, 24, 40]
+        pose = np.eye(4)
+        pose[0, 3] = 0.1 * frame
+        p._push_keyframe(obj, KeyframeCandidate(area, frame, 1.0, mask, pose))
+    # 0-2 are one view (1 is its best mask); 5-6 another (6); 9 alone; 12 too small
+    assert sorted(k.frame_index for k in obj.keyframes) == [1, 6, 9]
 
 
 def test_score_below_delta_s_starts_a_new_object() -> None:

@@ -26,7 +26,10 @@ class AssociationParams:
 class KeyframeParams:
     count: int = 3  # key frames per object
     min_score: float = 0.5  # detections below this confidence are never key frames
-    min_gap: int = 15  # frames: key frames of one object at least this far apart (0 = off)
+    # two key frames of one object come from views at least this different: the camera
+    # moved >= min_view_change_m or turned >= min_view_change_deg (0 and 0: off)
+    min_view_change_m: float = 0.25
+    min_view_change_deg: float = 15.0
 
 
 MASS_MODELS = ("auto", "voxel")

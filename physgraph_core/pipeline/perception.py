@@ -32,6 +32,7 @@ class KeyframeCandidate:
     frame_index: int
     score: float = field(compare=False)
     mask: np.ndarray = field(compare=False, repr=False)
+    pose: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -188,7 +189,7 @@ class Perception:
         if det.track_id is not None:
             obj.track_ids.add(det.track_id)
             self._track_owner.setdefault(det.track_id, obj.id)
-        self._offer_keyframe(obj, frame.index, det)
+        self._offer_keyframe(obj, frame, det)
         return obj.id
 
     def _best_match(self, box: AABB, feat: np.ndarray, track_id: int | None = None
@@ -214,17 +215,17 @@ class Perception:
             return None
         return int(ids[overlapping][best])
 
-    def _offer_keyframe(self, obj: TrackedObject, frame_index: int, det: Detection) -> None:
+    def _offer_keyframe(self, obj: TrackedObject, frame: Frame, det: Detection) -> None:
         if det.score < self.kf.min_score:
             return
-        self._push_keyframe(obj, KeyframeCandidate(det.area, frame_index, det.score, det.mask))
+        self._push_keyframe(obj, KeyframeCandidate(det.area, frame.index, det.score, det.mask,
+                                                    np.asarray(frame.pose)))
 
     def _push_keyframe(self, obj: TrackedObject, cand: KeyframeCandidate) -> None:
-        """Keep the ``count`` largest-mask detections (a min-heap by area), at least
-        ``min_gap`` frames apart: consecutive frames show the same parts from the same
-        side, while views from different moments of the scan show the parts one hides."""
-        near = [k for k in obj.keyframes
-                if abs(k.frame_index - cand.frame_index) < self.kf.min_gap]
+        """Keep the ``count`` largest-mask detections (a min-heap by area) from views that
+        differ (``min_view_change_m`` / ``_deg``): neighbouring frames of a scan show the
+        same parts from the same side, while other views show the parts one hides."""
+        near = [k for k in obj.keyframes if self._same_view(k, cand)]
         if near:
             if all(cand > k for k in near):  # a better view of the same moment
                 obj.keyframes = [k for k in obj.keyframes if all(k is not n for n in near)]
@@ -235,6 +236,14 @@ class Perception:
             heapq.heappush(obj.keyframes, cand)
         elif cand > obj.keyframes[0]:
             heapq.heapreplace(obj.keyframes, cand)
+
+    def _same_view(self, a: KeyframeCandidate, b: KeyframeCandidate) -> bool:
+        if a.pose is None or b.pose is None:
+            return False
+        step = float(np.linalg.norm(a.pose[:3, 3] - b.pose[:3, 3]))
+        cos = (np.trace(a.pose[:3, :3].T @ b.pose[:3, :3]) - 1.0) / 2.0
+        turn = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+        return step < self.kf.min_view_change_m and turn < self.kf.min_view_change_deg
 
     def keyframe_indices(self) -> set[int]:
         """Frame indices some object currently holds as a key frame candidate."""

@@ -40,8 +40,10 @@ FALLBACK_MATERIAL = Material("unknown", 1.0e9, 0.3, 1000.0, "placeholder: no mat
 
 
 def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmenter: PartSegmenter,
-                  reasoner: Reasoner, up: np.ndarray, mass: MassParams) -> ObjectNode:
-    """Build the object's node with its part graph and mass."""
+                  reasoner: Reasoner, up: np.ndarray, mass: MassParams,
+                  log: list[dict[str, object]] | None = None) -> ObjectNode:
+    """Build the object's node with its part graph and mass. ``log`` collects the
+    reasoner's provenance of every view that fell back (a VLM answer rejected)."""
     object_id = str(obj.id)
     observations: list[PartObservation] = []
     labels: Counter[str] = Counter()
@@ -54,6 +56,10 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
         part_masks = segmenter.segment(frame, kf.mask)
         view = reasoning_view(object_id, obj.label, frame, kf.mask, part_masks, obj.aabb, up)
         answer = reasoner.reason(view)
+        if log is not None and "fallback" in answer.provenance:
+            log.append({"object": object_id, "keyframe": kf.frame_index,
+                        **{k: v for k, v in answer.provenance.items()
+                           if isinstance(v, (str, int, float, bool)) or v is None}})
         labels[answer.object_label] += 1
         if answer.wall_thickness_m is not None:
             walls.append(float(answer.wall_thickness_m))

@@ -97,11 +97,12 @@ class SceneGraphBuilder:
         tracked = self.perception.objects()
         t0 = time.perf_counter()
         objects = []
+        fallbacks: list[dict[str, object]] = []
         with _progress(progress) as bar:
             task = bar.add_task("physical reasoning", total=len(tracked))
             for obj in tracked:
                 objects.append(reason_object(obj, self._frame, c.part_segmenter, c.reasoner,
-                                             self.up, params.mass))
+                                             self.up, params.mass, fallbacks))
                 bar.advance(task)
         self.timings["reasoning_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -112,7 +113,12 @@ class SceneGraphBuilder:
             "timings": dict(self.timings),
             "stage_seconds": dict(self.perception.stage_seconds),
             "params": asdict(params),
+            "reasoner_fallbacks": fallbacks,
         }
+        usage = getattr(c.reasoner, "usage", None)
+        if callable(usage):  # a model-backed reasoner's token and cost totals
+            totals = usage()
+            provenance["reasoner_usage"] = {k: v for k, v in totals.items() if k != "records"}
         return SceneGraph(objects, edges, provenance)
 
 

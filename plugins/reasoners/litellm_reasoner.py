@@ -193,7 +193,10 @@ class LiteLLMReasoner(Reasoner):
         answer, info = self._ask("view", view.object_id, messages, schema,
                                  lambda value: validate_view_answer(value, view, self.materials))
         if answer is not None:
-            return to_view_answer(answer, self.materials, {"reasoner": "litellm", **info})
+            out = to_view_answer(answer, self.materials, {"reasoner": "litellm", **info})
+            # wall thickness is a category prior, not something to read off an image
+            out.wall_thickness_m, out.closed_shell = self.rules.shell_prior(out.object_label, view)
+            return out
         self._fallback(f"object {view.object_id}", info)
         ruled = self.rules.reason(view)
         ruled.provenance = {"reasoner": "litellm", "fallback": "rules", **info,

@@ -70,6 +70,16 @@ class RulesReasoner(Reasoner):
         prior = self.kb.get("aliases", {}).get(label) or self._nearest_category(view)
         return (prior if label in UNINFORMATIVE_LABELS else label), prior
 
+    def shell_prior(self, label: str, view: ReasoningView) -> tuple[float | None, bool]:
+        """Wall thickness (None: solid) and closedness of ``label``'s category (its alias;
+        else the category nearest in size), for the shell mass of any reasoner's answer."""
+        key = label.strip().lower()
+        key = key if key in self.kb["categories"] else \
+            self.kb.get("aliases", {}).get(key) or self._nearest_category(view)
+        cat = self.kb["categories"].get(key, {})
+        wall = cat.get("wall_m")
+        return (float(wall) if wall is not None else None), bool(cat.get("closed", False))
+
     def _nearest_category(self, view: ReasoningView) -> str:
         """The category whose typical dimensions and mask fill are closest."""
         ext = view.object_aabb.extent
@@ -115,10 +125,9 @@ class RulesReasoner(Reasoner):
                 answer.limits = (float(limits[answer.label][0]), float(limits[answer.label][1]))
             answer.materials = self._materials(cat, answer.label)
             answers.append(answer)
-        wall = cat.get("wall_m")
+        wall, closed = self.shell_prior(category, view)
         return ViewAnswer(name, answers, {"reasoner": "rules", "prior_category": category},
-                          wall_thickness_m=float(wall) if wall is not None else None,
-                          closed_shell=bool(cat.get("closed", False)))
+                          wall_thickness_m=wall, closed_shell=closed)
 
     def _part_labels(self, view: ReasoningView, cat: dict[str, Any]) -> dict[int, str]:
         """Each part's label from its size, shape, orientation and place on the object;
