@@ -9,7 +9,7 @@ defaults:
   - map: gaussian
   - part_segmenter: geometric
   - reasoner: rules
-  - exporter: [json, mujoco]
+  - exporter: [json, mujoco, urdf, viewer]
   - _self_
 
 # The method's parameters (paper defaults); see physgraph_core/pipeline/params.py.

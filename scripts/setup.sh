@@ -5,7 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 need_apt=()
-for lib in libusb-1.0-0 libgomp1 libgl1 libegl1; do
+# chromium: the viewer exporter's headless-browser test (tests/test_viewer.py)
+for lib in libusb-1.0-0 libgomp1 libgl1 libegl1 chromium; do
   dpkg -s "$lib" >/dev/null 2>&1 || need_apt+=("$lib")
 done
 if [ ${#need_apt[@]} -gt 0 ]; then

@@ -145,7 +145,7 @@ def load(out: Path) -> tuple[mujoco.MjModel, mujoco.MjData, dict[str, str]]:
 def test_plugins_register_with_typed_configs() -> None:
     registry = Registry()
     exporters.physgraph_register(registry=registry)
-    assert registry.names("exporter") == ["json", "mujoco"]
+    assert {"json", "mujoco", "urdf"} <= set(registry.names("exporter"))
     cfg = registry.typed_config("exporter", {"name": "mujoco", "timestep": 0.001,
                                              "up": [0, 1, 0]})
     assert isinstance(cfg, mjcf.MujocoExporterConfig) and cfg.up == [0.0, 1.0, 0.0]
@@ -227,14 +227,20 @@ def test_geometry_and_mass(exported: dict) -> None:
         m = int(geom.dataid[0])
         verts = model.mesh_vert[model.mesh_vertadr[m]:model.mesh_vertadr[m] + model.mesh_vertnum[m]]
         world = data.geom_xpos[geom.id] + verts @ data.geom_xmat[geom.id].reshape(3, 3).T
-        np.testing.assert_allclose(world.min(0), part.points.min(0), atol=1e-5)
-        np.testing.assert_allclose(world.max(0), part.points.max(0), atol=1e-5)
-    # coplanar leg points: box fallback; part-less cup: one box of its AABB
+        # marching cubes: the surface lies within about a voxel outside the points
+        voxel = float(np.ptp(part.points, axis=0).max()) / 32
+        lo, hi = part.points.min(0), part.points.max(0)
+        assert np.all(world.min(0) <= lo + 1e-9) and np.all(world.min(0) >= lo - 1.5 * voxel)
+        assert np.all(world.max(0) >= hi - 1e-9) and np.all(world.max(0) <= hi + 1.5 * voxel)
+    # coplanar leg points: a thin marching-cubes slab; part-less cup: one box of its AABB
     leg = model.geom(names["../t<1>/leg"])
-    assert leg.type[0] == mujoco.mjtGeom.mjGEOM_BOX
+    assert leg.type[0] == mujoco.mjtGeom.mjGEOM_MESH
+    m = int(leg.dataid[0])
+    verts = model.mesh_vert[model.mesh_vertadr[m]:model.mesh_vertadr[m] + model.mesh_vertnum[m]]
+    world = data.geom_xpos[leg.id] + verts @ data.geom_xmat[leg.id].reshape(3, 3).T
     flat = graph.objects[1].parts[1].points
-    np.testing.assert_allclose(data.geom_xpos[leg.id], (flat.min(0) + flat.max(0)) / 2)
-    assert model.geom_size[leg.id][2] == pytest.approx(0.005)  # padded to 1 cm thick
+    assert np.ptp(world[:, 2]) < 0.02 and world[:, 2].min() < 0 < world[:, 2].max()
+    assert np.all(world[:, :2].min(0) <= flat[:, :2].min(0))
     cup = model.geom(names["cup"])
     np.testing.assert_allclose(data.geom_xpos[cup.id], [2.45, 0.35, 0.8], atol=1e-9)
     np.testing.assert_allclose(model.geom_size[cup.id], [0.05, 0.05, 0.05], atol=1e-9)
@@ -242,9 +248,14 @@ def test_geometry_and_mass(exported: dict) -> None:
         body = model.body(names[obj.id])
         assert model.body_subtreemass[body.id] == pytest.approx(obj.mass_kg, rel=1e-6)
         np.testing.assert_allclose(data.xpos[body.id], obj.aabb.center, atol=1e-9)
+    # mass_kg split by density x mesh volume (steel drawer, wood body and door)
+    cabinet = graph.objects[0]
+    weights = [p.material.density_kg_m3 * mjcf.object_model(cabinet, mjcf.NameTable())
+               .parts[i].shape.volume for i, p in enumerate(cabinet.parts)]
     door_mass = model.body_subtreemass[model.body(names["cab/door 1"]).id]
-    assert door_mass == pytest.approx(30.0 * (0.6 * 0.02 * 0.5) / (0.6 * 0.4 * 0.8 + 0.6 * 0.02
-                                      * 0.5 + 0.5 * 0.4 * 0.2), rel=1e-3)
+    assert door_mass == pytest.approx(30.0 * weights[1] / sum(weights), rel=1e-6)
+    assert door_mass == pytest.approx(30.0 * 600 * 0.006 / (600 * 0.198 + 7850 * 0.02),
+                                      rel=0.25)  # about the boxes' volumes
 
 
 def test_slide_moves_part_along_axis_by_qpos(exported: dict) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import PhysGraphError
 
-USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench} ...
+USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench,query} ...
 
   run [OVERRIDES...] [-m]   compose conf/config.yaml with Hydra overrides and build a scene graph
   demo [--out DIR]          render the procedural demo scene and run the offline pipeline on it
@@ -17,6 +17,8 @@ USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench} 
   bench-data --suite {ci,full} --out DIR   write a fixed-seed benchmark suite of scenes
   eval RUN_DIR --gt SCENE_DIR     score a run against ground truth (metrics.json + tables)
   bench --suite {ci,full} --out DIR   time, memory and accuracy per stage (bench.json)
+  query RUN_DIR "TASK" [--reasoner offline|litellm] [--top-k K] [--json]
+                            the parts, interaction point and joint for a task
 """
 
 # Subcommands that live in their own module: name -> module under physgraph_core.cli whose
@@ -26,6 +28,7 @@ MODULE_COMMANDS = {
     "bench-data": "scene_cmd",
     "eval": "eval_cmd",
     "bench": "bench_cmd",
+    "query": "query_cmd",
 }
 
 

@@ -1,0 +1,224 @@
+"""The ``urdf`` exporter: one URDF for the whole scene, in a self-contained folder.
+
+Layout: ``<out_dir>/urdf/scene.urdf``, ``<out_dir>/urdf/meshes/*.stl`` (referenced by
+relative paths, ``meshes/<name>.stl``) and ``<out_dir>/urdf/names.json`` (raw id, label and
+shape kind of every link). Built in a temporary sibling folder, loaded once with yourdfpy
+and only then renamed into place.
+
+The model is ``sim_model``'s, the same as the ``mujoco`` exporter's (same marching-cubes
+meshes, masses and inertias); see ``docs/exporters.md``:
+
+* a root link ``world``; per object a link ``obj_<id>`` fixed to it (joint
+  ``fix_obj_<id>``) at the object's AABB centre: static furniture;
+* one link per part ``part_<id>`` with visual and collision (the same mesh, or a box) and
+  an inertial (mass, COM origin, full inertia about the COM, world-aligned axes);
+* an articulated part hangs from its parent body's link by a ``revolute`` / ``prismatic``
+  joint named like the link: ``origin`` = the joint origin in the parent link's frame,
+  ``axis`` = the unit joint axis, ``limit`` lower/upper = the limits with ``effort`` and
+  ``velocity`` from the config, ``dynamics`` damping; a fixed part hangs from its body's
+  link by a ``fixed`` joint ``fix_<name>`` with a zero origin;
+* a known joint state ``s`` is the observed configuration: the joint origin is set back
+  to ``q = 0`` (rotated by ``-s`` about the axis, or shifted by ``-s * axis``), so the
+  link's geometry is in place at ``q = s``.
+
+Names are sanitized ids (``[A-Za-z0-9_]``), never labels; the documents are built with
+ElementTree, so no label or id text can break the XML or name a file outside the folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from physgraph_core import atomic
+from physgraph_core.errors import ConfigError
+from physgraph_core.interfaces import Exporter, PluginConfig
+from physgraph_core.types import SceneGraph
+
+from .mujoco_mjcf import build_models
+from .sim_model import ObjectModel, PartModel
+
+URDF_FILE = "scene.urdf"
+NAMES_FILE = "names.json"
+MESH_DIR = "meshes"
+
+
+@dataclass
+class UrdfExporterConfig(PluginConfig):
+    """Knobs of the URDF export (meshing fields as in the ``mujoco`` exporter)."""
+
+    folder: str = "urdf"
+    joint_effort: float = 100.0  # N*m (revolute) or N (prismatic)
+    joint_velocity: float = 1.0  # rad/s or m/s
+    joint_damping: float = 0.5
+    min_part_mass_kg: float = 1e-3
+    mesh_resolution: int = 32
+    mesh_min_points: int = 20
+    mesh_max_faces: int = 0
+    check_load: bool = True  # load the URDF with yourdfpy before publishing the folder
+
+
+def _safe_folder(name: str) -> str:
+    if not name or name in (".", "..") or Path(name).name != name or "\\" in name:
+        raise ConfigError(f"exporter.urdf.folder must be a bare folder name, got {name!r}")
+    return name
+
+
+def _fmt(values: object) -> str:
+    flat = np.asarray(values, dtype=np.float64).reshape(-1)
+    return " ".join(repr(float(v) + 0.0) for v in flat)
+
+
+def _rotation_rpy(axis: np.ndarray, angle: float) -> np.ndarray:
+    """URDF ``rpy`` (fixed-axis x, y, z) of a rotation by ``angle`` about unit ``axis``."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_rotvec(axis * angle).as_euler("xyz")
+
+
+class UrdfBuilder:
+    def __init__(self, config: UrdfExporterConfig) -> None:
+        self.config = config
+        self.meshes: dict[str, bytes] = {}
+        self.names: dict[str, dict[str, str]] = {}
+        self.robot = ET.Element("robot", name="physgraph_scene")
+        ET.SubElement(self.robot, "link", name="world")
+
+    def _geometry(self, parent: ET.Element, part: PartModel, frame: np.ndarray) -> None:
+        shape = part.shape
+        for tag in ("visual", "collision"):
+            el = ET.SubElement(parent, tag)
+            if shape.mesh is None:
+                ET.SubElement(el, "origin", xyz=_fmt(shape.box_center - frame), rpy="0 0 0")
+                geom = ET.SubElement(el, "geometry")
+                ET.SubElement(geom, "box", size=_fmt(2 * shape.box_half))
+            else:
+                ET.SubElement(el, "origin", xyz="0 0 0", rpy="0 0 0")
+                geom = ET.SubElement(el, "geometry")
+                ET.SubElement(geom, "mesh", filename=f"{MESH_DIR}/{part.name}.stl")
+        if shape.mesh is not None:
+            mesh = shape.mesh.copy()
+            mesh.apply_translation(-frame)
+            self.meshes[f"{part.name}.stl"] = mesh.export(file_type="stl")
+
+    def _inertial(self, link: ET.Element, part: PartModel, frame: np.ndarray) -> None:
+        el = ET.SubElement(link, "inertial")
+        ET.SubElement(el, "origin", xyz=_fmt(part.com - frame), rpy="0 0 0")
+        ET.SubElement(el, "mass", value=repr(float(part.mass)))
+        i = part.inertia
+        ET.SubElement(el, "inertia", ixx=repr(float(i[0, 0])), ixy=repr(float(i[0, 1])),
+                      ixz=repr(float(i[0, 2])), iyy=repr(float(i[1, 1])),
+                      iyz=repr(float(i[1, 2])), izz=repr(float(i[2, 2])))
+
+    def _joint(self, name: str, kind: str, parent: str, child: str, xyz: np.ndarray,
+               rpy: np.ndarray | None = None) -> ET.Element:
+        el = ET.SubElement(self.robot, "joint", name=name, type=kind)
+        ET.SubElement(el, "parent", link=parent)
+        ET.SubElement(el, "child", link=child)
+        ET.SubElement(el, "origin", xyz=_fmt(xyz), rpy=_fmt(np.zeros(3) if rpy is None else rpy))
+        return el
+
+    def add_object(self, model: ObjectModel) -> None:
+        frames = {b.name: b.frame for b in model.bodies}
+        root = model.bodies[0]
+        self.names[root.name] = {"id": root.raw_id, "label": root.label, "kind": "object"}
+        root_link = ET.SubElement(self.robot, "link", name=root.name)
+        self._joint(f"fix_{root.name}", "fixed", "world", root.name, root.frame)
+        for part in model.parts:
+            if part.name == root.name:  # a part-less object: its box is the root link's
+                self._inertial(root_link, part, root.frame)
+                self._geometry(root_link, part, root.frame)
+                self.names[root.name]["shape"] = part.shape.kind
+        for body in model.bodies[1:]:  # articulated parts, parents first
+            joint = body.joint
+            assert joint is not None and body.parent is not None
+            axis = np.asarray(joint.axis, float)
+            axis = axis / np.linalg.norm(axis)
+            xyz, rpy = body.frame - frames[body.parent], np.zeros(3)
+            state = joint.state
+            if state is not None and math.isfinite(float(state)) and float(state) != 0.0:
+                if joint.type == "revolute":
+                    rpy = _rotation_rpy(axis, -float(state))
+                else:
+                    xyz = xyz - float(state) * axis
+            el = self._joint(body.name, joint.type, body.parent, body.name, xyz, rpy)
+            ET.SubElement(el, "axis", xyz=_fmt(axis))
+            lo, hi = (float(v) for v in joint.limits)
+            ET.SubElement(el, "limit", lower=repr(lo), upper=repr(max(hi, lo)),
+                          effort=repr(float(self.config.joint_effort)),
+                          velocity=repr(float(self.config.joint_velocity)))
+            ET.SubElement(el, "dynamics", damping=repr(float(self.config.joint_damping)),
+                          friction="0.0")
+        for part in model.parts:
+            if part.name == root.name:
+                continue
+            frame = frames[part.body]
+            link = ET.SubElement(self.robot, "link", name=part.name)
+            self._inertial(link, part, frame)
+            self._geometry(link, part, frame)
+            self.names[part.name] = {"id": part.raw_id, "label": part.label, "kind": "part",
+                                     "shape": part.shape.kind}
+            if part.name != part.body:  # a fixed part rides on its body's link
+                self._joint(f"fix_{part.name}", "fixed", part.body, part.name, np.zeros(3))
+
+    def xml_bytes(self) -> bytes:
+        ET.indent(self.robot)
+        return ET.tostring(self.robot, encoding="utf-8", xml_declaration=True)
+
+
+def build_urdf(graph: SceneGraph, config: UrdfExporterConfig
+               ) -> tuple[bytes, dict[str, bytes], dict[str, dict[str, str]]]:
+    """The URDF text, the mesh files (``meshes/<name>.stl``) and the name table."""
+    builder = UrdfBuilder(config)
+    for model in build_models(graph, config):
+        builder.add_object(model)
+    return builder.xml_bytes(), builder.meshes, builder.names
+
+
+def _check_loads(path: Path) -> None:
+    import yourdfpy
+
+    try:
+        robot = yourdfpy.URDF.load(str(path), build_collision_scene_graph=False,
+                                   load_meshes=False, load_collision_meshes=False)
+    except Exception as exc:
+        raise RuntimeError(f"yourdfpy rejected the exported URDF {path}: {exc}") from exc
+    if not robot.validate():
+        raise RuntimeError(f"the exported URDF {path} does not validate")
+
+
+class UrdfExporter(Exporter):
+    """Writes ``<out_dir>/<folder>/scene.urdf``, its meshes and ``names.json``."""
+
+    def __init__(self, config: UrdfExporterConfig | None = None) -> None:
+        self.config = config or UrdfExporterConfig(name="urdf")
+        self.folder = _safe_folder(self.config.folder)
+
+    def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
+        xml, meshes, names = build_urdf(graph, self.config)
+        final = Path(out_dir) / self.folder
+        with atomic.atomic_dir(final) as tmp:
+            for filename, data in meshes.items():
+                atomic.write_bytes(tmp / MESH_DIR / filename, data)
+            atomic.write_bytes(tmp / URDF_FILE, xml)
+            atomic.write_text(tmp / NAMES_FILE, json.dumps(names, indent=2) + "\n")
+            if self.config.check_load:
+                _check_loads(tmp / URDF_FILE)
+        return [final / URDF_FILE, final / NAMES_FILE,
+                *(final / MESH_DIR / f for f in sorted(meshes))]
+
+
+def register(registry) -> None:
+    registry.register(
+        kind="exporter",
+        name="urdf",
+        factory=UrdfExporter,
+        config=UrdfExporterConfig,
+        description="URDF scene folder (scene.urdf + marching-cubes meshes): revolute/"
+                    "prismatic/fixed joints, mesh inertials",
+    )
