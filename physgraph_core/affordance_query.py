@@ -63,6 +63,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, PhysGraphError
+from .grid_words import ORDINALS, col_words, ranks, row_words
 from .point_sets import PointSets
 from .types import Joint, ObjectNode, PartNode, SceneGraph
 
@@ -71,8 +72,7 @@ Similarities = Callable[[list[str], list[str]], np.ndarray]
 EXACT = 10.0
 MIN_SCORE = 0.55
 BAND_TOL = 0.08  # share of the object's extent that separates two rows/columns (as synth)
-_ORDINALS = ("top", "second", "third", "fourth", "fifth", "sixth")
-POSITION_WORDS = {"top", "bottom", "middle", "centre", "left", "right", *_ORDINALS}
+POSITION_WORDS = {"top", "bottom", "middle", "centre", "left", "right", *ORDINALS}
 SYNONYMS = {
     "upper": "top", "uppermost": "top", "topmost": "top", "highest": "top", "first": "top",
     "lower": "bottom", "lowest": "bottom", "bottommost": "bottom", "last": "bottom",
@@ -160,41 +160,15 @@ def _horizontal(v: np.ndarray, up: np.ndarray) -> np.ndarray:
     return v - float(np.dot(v, up)) * up
 
 
-def _ranks(values: np.ndarray, tol: float) -> np.ndarray:
-    """Bands of sorted values split by gaps > ``tol`` (same rule as synth.queries)."""
-    order = np.argsort(values, kind="stable")
-    bands = np.zeros(len(values), dtype=int)
-    band = 0
-    for prev, cur in zip(order[:-1], order[1:]):
-        if values[cur] - values[prev] > tol:
-            band += 1
-        bands[cur] = band
-    return bands
-
-
-def _row_words(n: int) -> list[str]:
-    if n == 1:
-        return [""]
-    if n == 2:
-        return ["top", "bottom"]
-    if n == 3:
-        return ["top", "middle", "bottom"]
-    return [*_ORDINALS[: n - 1], "bottom"] if n <= len(_ORDINALS) else []
-
-
-def _col_words(n: int) -> list[str]:
-    return {1: [""], 2: ["left", "right"], 3: ["left", "middle", "right"]}.get(n, [])
-
-
 def grid_words(centres: np.ndarray, right: np.ndarray, up: np.ndarray,
                width: float, height: float) -> list[str | None]:
     """Position phrase per part centre (None: no unique phrase), as synth.queries does."""
     n = len(centres)
     if n == 1:
         return [""]
-    cols = _ranks(centres @ right, BAND_TOL * max(width, 1e-6))
-    rows = _ranks(-(centres @ up), BAND_TOL * max(height, 1e-6))
-    cw, rw = _col_words(int(cols.max()) + 1), _row_words(int(rows.max()) + 1)
+    cols = ranks(centres @ right, BAND_TOL * max(width, 1e-6))
+    rows = ranks(-(centres @ up), BAND_TOL * max(height, 1e-6))
+    cw, rw = col_words(int(cols.max()) + 1), row_words(int(rows.max()) + 1)
     if not cw or not rw:
         return [None] * n
     words = ["centre" if (rw[r], cw[q]) == ("middle", "middle") else

@@ -80,10 +80,16 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
         n_obj = max(len(graph.objects), 1)
         out["reasoning_ms_per_object"] = 1000.0 * builder.timings["reasoning_s"] / n_obj
         truth = load_ground_truth(scene_dir)
-        m = evaluate(graph, truth.graph, graph_points(graph), truth.points)
+        m = evaluate(graph, truth.graph, graph_points(graph), truth.points, top_k=(1, 3, 5))
         out["objects_gt"] = m["objects"]["n_gt"]
-        out["metrics"] = {k: m[k] for k in ("objects", "segmentation", "mass", "articulation")
-                          if k in m}
+        out["metrics"] = {k: m[k] for k in ("objects", "segmentation", "mass", "articulation",
+                                            "scene_graph") if k in m}
+        if truth.affordances is not None:  # the offline query reasoner on this graph
+            from .affordance_query import evaluate_affordance
+
+            aff = evaluate_affordance(graph, graph_points(graph), truth)
+            out["metrics"]["affordance"] = {k: aff[k] for k in ("n_queries", "n_answered",
+                                                                "success_rate", "mean_iou")}
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return out
 
@@ -126,6 +132,13 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     mass = [r["metrics"]["mass"] for r in runs if "mass" in r.get("metrics", {})]
     if mass:
         out["mass"] = pooled_mass(mass)
+    sg = [r["metrics"]["scene_graph"] for r in runs if "scene_graph" in r.get("metrics", {})]
+    if sg:
+        out["scene_graph"] = pooled_recall(sg)
+    aff = [r["metrics"]["affordance"] for r in runs if "affordance" in r.get("metrics", {})]
+    if aff:
+        out["affordance"] = {"n_queries": sum(a["n_queries"] for a in aff),
+                             "success_rate": _weighted(aff, "success_rate", "n_queries")}
     reason = [r["reasoning_ms_per_object"] for r in runs if "reasoning_ms_per_object" in r]
     if reason:
         out["reasoning_ms_per_object"] = float(np.mean(reason))
@@ -150,6 +163,19 @@ def pooled_articulation(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "hinge_min_distance_m": _weighted(rows, "hinge_min_distance_m", "n_revolute_pairs"),
         "orientation_error_deg": _weighted(rows, "orientation_error_deg", "n_matched"),
     }
+
+
+def pooled_recall(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Scene-graph top-k recall over the suite: every GT node or edge counts once."""
+    out: dict[str, Any] = {}
+    for section in ("objects", "functional", "edges", "triplets"):
+        parts = [r[section] for r in rows if section in r]
+        ks = sorted({k for p in parts for k in p["recall"]}, key=int)
+        n = sum(p["n_gt"] for p in parts)
+        out[section] = {"n_gt": n, "recall": {
+            k: (sum((p["recall"].get(k) or 0.0) * p["n_gt"] for p in parts) / n if n else None)
+            for k in ks}}
+    return out
 
 
 def pooled_mass(rows: list[dict[str, Any]]) -> dict[str, Any]:

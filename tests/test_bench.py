@@ -57,3 +57,14 @@ def test_suite_articulation_counts_every_ground_truth_joint_once() -> None:
     m = pooled_mass([{"alde": 1.0, "mnre": 0.5, "ade": 1, "ape": 1, "n_evaluated": 1},
                      {"alde": 0.0, "mnre": 1.0, "ade": 0, "ape": 0, "n_evaluated": 3}])
     assert m["alde"] == 0.25 and m["mnre"] == 0.875 and m["n_evaluated"] == 4
+
+
+def test_suite_recall_counts_every_ground_truth_item_once() -> None:
+    from physgraph_core.benchmark import pooled_recall
+
+    def row(n: int, r3: float) -> dict:
+        sec = {"n_gt": n, "recall": {"3": r3, "5": r3}}
+        return {"objects": sec, "functional": sec, "edges": sec, "triplets": sec}
+
+    p = pooled_recall([row(1, 1.0), row(3, 0.0)])
+    assert p["objects"]["recall"]["3"] == 0.25 and p["edges"]["n_gt"] == 4

@@ -79,6 +79,19 @@ def _physics_table(console: Any, result: dict[str, Any]) -> None:
                   _fmt(m.get("mnre"), digits=3), _fmt(m.get("ape"), digits=3),
                   _fmt(d.get("reasoning_ms_per_object"), digits=0))
     console.print(t)
+    g = Table(title="scene graph recall and affordance (offline query reasoner)")
+    for col in ("detector", "objects R3 %", "functional R3 %", "edges R5 %", "triplets R5 %",
+                "affordance success %"):
+        g.add_column(col, justify="right")
+    for det, d in rows:
+        sg = d.get("scene_graph", {})
+
+        def rec(section: str, k: str) -> str:
+            return _fmt(sg.get(section, {}).get("recall", {}).get(k), 100, 1)
+
+        g.add_row(det, rec("objects", "3"), rec("functional", "3"), rec("edges", "5"),
+                  rec("triplets", "5"), _fmt(d.get("affordance", {}).get("success_rate"), 100, 1))
+    console.print(g)
 
 
 def main(cmd: str, argv: list[str]) -> int:

@@ -13,13 +13,13 @@ from collections import Counter
 
 import numpy as np
 
+from ..grid_words import col_words, ranks, row_words
 from .scene import PlacedObject, SceneSpec
 
 OPENABLE = {"door": "open", "drawer": "open", "lid": "open", "cap": "open"}
 GRASPABLE = ("handle",)
 TURNABLE = ("knob",)
 PORTABLE_MAX_KG = 5.0  # objects lighter than this get a "pick up" query
-_ORDINALS = ("top", "second", "third", "fourth", "fifth", "sixth")
 
 
 def _centres(obj: PlacedObject, indices: list[int]) -> np.ndarray:
@@ -31,34 +31,6 @@ def _centres(obj: PlacedObject, indices: list[int]) -> np.ndarray:
     return np.array(out)
 
 
-def _ranks(values: np.ndarray, tol: float) -> np.ndarray:
-    """Group sorted 1-D values into bands (a new band after a gap > ``tol``): band index
-    per value, in ascending order of value."""
-    order = np.argsort(values, kind="stable")
-    bands = np.zeros(len(values), dtype=int)
-    band = 0
-    for prev, cur in zip(order[:-1], order[1:]):
-        if values[cur] - values[prev] > tol:
-            band += 1
-        bands[cur] = band
-    return bands
-
-
-def _row_words(n: int) -> list[str]:
-    """Words for n rows from the top."""
-    if n == 1:
-        return [""]
-    if n == 2:
-        return ["top", "bottom"]
-    if n == 3:
-        return ["top", "middle", "bottom"]
-    return [*_ORDINALS[: n - 1], "bottom"] if n <= len(_ORDINALS) else []
-
-
-def _col_words(n: int) -> list[str]:
-    return {1: [""], 2: ["left", "right"], 3: ["left", "middle", "right"]}.get(n, [])
-
-
 def position_words(obj: PlacedObject, indices: list[int]) -> dict[int, str]:
     """A phrase per part telling same-label parts apart on a front grid: rows top/middle/
     bottom (ordinals past three), columns left/middle/right, both when both vary ("top
@@ -68,10 +40,10 @@ def position_words(obj: PlacedObject, indices: list[int]) -> dict[int, str]:
     c = _centres(obj, indices)
     size = np.ptp(np.concatenate([m.vertices for p in obj.asset.parts for m in p.meshes]),
                   axis=0)
-    cols = _ranks(c[:, 0], 0.08 * max(float(size[0]), 1e-6))
-    rows = _ranks(-c[:, 2], 0.08 * max(float(size[2]), 1e-6))
-    cw = _col_words(int(cols.max()) + 1)
-    rw = _row_words(int(rows.max()) + 1)
+    cols = ranks(c[:, 0], 0.08 * max(float(size[0]), 1e-6))
+    rows = ranks(-c[:, 2], 0.08 * max(float(size[2]), 1e-6))
+    cw = col_words(int(cols.max()) + 1)
+    rw = row_words(int(rows.max()) + 1)
     if not cw or not rw:
         return {}
     words = {k: "centre" if (rw[r], cw[q]) == ("middle", "middle") else

@@ -190,7 +190,7 @@ class LiteLLMReasoner(Reasoner):
         messages = view_messages(view, self.material_names, max_side=self.cfg.image_max_side,
                                  margin=self.cfg.crop_margin, image_format=self.cfg.image_format)
         schema = view_schema(self.material_names)
-        answer, info = self._ask("view", view.object_id, messages, schema,
+        answer, info = self.ask("view", view.object_id, messages, schema,
                                  lambda value: validate_view_answer(value, view, self.materials))
         if answer is not None:
             out = to_view_answer(answer, self.materials, {"reasoner": "litellm", **info})
@@ -209,7 +209,7 @@ class LiteLLMReasoner(Reasoner):
         messages = relation_messages(query, self.relations)
         schema = relation_schema(self.relations)
         what = f"{query.source.id}->{query.target.id}"
-        answer, info = self._ask("relation", what, messages, schema,
+        answer, info = self.ask("relation", what, messages, schema,
                                  lambda value: validate_relation(value, self.relations, query))
         if answer is not None:
             return str(answer["relation"]), float(answer["confidence"])
@@ -249,7 +249,7 @@ class LiteLLMReasoner(Reasoner):
                 "temperature": c.temperature, "max_tokens": c.max_tokens,
                 "reasoning_effort": c.reasoning_effort, "response_format": rf}
 
-    def _ask(self, kind: str, what: str, messages: list[dict[str, Any]], schema: dict[str, Any],
+    def ask(self, kind: str, what: str, messages: list[dict[str, Any]], schema: dict[str, Any],
              validate: Callable[[Any], dict[str, Any]]) -> tuple[dict[str, Any] | None, dict[str, Any]]:
         """(validated answer or None, provenance) for one prompt."""
         c = self.cfg

@@ -3,7 +3,7 @@
 The model gets the compact scene graph (``physgraph_core.graph_compact``, with each part's
 centre and grid ``position`` words) and the task, and answers JSON: the ranked part ids
 that solve it and the object they belong to. The call goes through the ``litellm``
-reasoner's own machinery (``LiteLLMReasoner._ask``: retries with backoff, the reason of a
+reasoner's own machinery (``LiteLLMReasoner.ask``: retries with backoff, the reason of a
 rejected answer fed back, the on-disk answer cache keyed by the full prompt, the
 token/cost log), so nothing of it is duplicated here. The answer is validated against
 ``QUERY_SCHEMA`` and the graph: every part id must exist, and the object id (when given)
@@ -105,7 +105,7 @@ class LiteLLMQueryReasoner:
 
     def answer(self, index: SceneIndex, query: str, top_k: int = 3) -> QueryAnswer:
         messages = query_messages(index, query)
-        answer, info = self.llm._ask("query", query[:80], messages, QUERY_SCHEMA,
+        answer, info = self.llm.ask("query", query[:80], messages, QUERY_SCHEMA,
                                      lambda v: validate_query_answer(v, index))
         info = {k: v for k, v in info.items() if k != "run_totals"}
         if answer is None:
