@@ -127,3 +127,17 @@ def test_box_lid_hinges_on_its_far_edge_and_sliding_fronts_slide_sideways() -> N
     assert by[1].label == "door" and by[1].motion == "prismatic"
     j = lift_joint(door, by[1], c_aabb, view.up)
     np.testing.assert_allclose(np.abs(j.axis), [1, 0, 0], atol=1e-9)
+
+
+def test_two_fronts_a_finger_apart_in_depth_are_sliding_doors_flush_ones_hinged() -> None:
+    aabb = AABB(np.zeros(3), np.array([1.6, 0.45, 0.9]))
+    body = _part(0, [0.8, 0.0, 0.45], [0, -1, 0], (1.6, 0.9), area=20000)
+
+    def door(i: int, x0: float, y: float) -> PartView:
+        v = [[x0, y, 0.05], [x0 + 0.8, y, 0.05], [x0 + 0.8, y, 0.85], [x0, y, 0.85]]
+        return _part(i, [x0 + 0.4, y, 0.45], [0, -1, 0], (0.8, 0.8), v, area=6000)
+
+    _, ans = _reason("cabinet", [body, door(1, 0.0, -0.02), door(2, 0.8, -0.045)], aabb)
+    assert [a.motion for a in ans.parts[1:]] == ["prismatic", "prismatic"]
+    _, ans = _reason("cabinet", [body, door(1, 0.0, -0.02), door(2, 0.8, -0.02)], aabb)
+    assert [a.motion for a in ans.parts[1:]] == ["revolute", "revolute"]

@@ -69,6 +69,8 @@ def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
         axis = _unit(view.vertices_3d[e] - view.vertices_3d[s])
         if axis is None:
             return None
+        if up is not None:
+            axis = snap_axis(axis, np.asarray(up, np.float64) / np.linalg.norm(up))
         return Joint("revolute", axis, view.vertices_3d[s].copy(), limits)
     if answer.motion == "prismatic":
         if answer.slide_edge is None:  # a drawer: out along the normal, about its depth
@@ -83,6 +85,19 @@ def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
             travel = 0.9 * _extent_along(view, axis)
         return Joint("prismatic", axis, view.centroid.copy(), answer.limits or (0.0, travel))
     return None
+
+
+def snap_axis(axis: np.ndarray, up: np.ndarray, max_deg: float = 20.0) -> np.ndarray:
+    """Hinges of furniture and appliances are vertical (doors) or level (lids, oven
+    doors): an axis lifted from two vertices within ``max_deg`` of either is snapped to
+    it, taking out the depth noise of the vertex lift."""
+    c = float(axis @ up)
+    if abs(c) >= np.cos(np.radians(max_deg)):
+        return np.sign(c) * up
+    if abs(c) <= np.sin(np.radians(max_deg)):
+        level = axis - c * up
+        return level / np.linalg.norm(level)
+    return axis
 
 
 def support_normal(view_parts: list[PartView], part: PartView,

@@ -107,11 +107,13 @@ class RulesReasoner(Reasoner):
         handles = [p for p in view.parts if labels[p.index] == "handle"]
         limits = cat.get("limits", {})
         up = view.up / np.linalg.norm(view.up)
+        sliding = _sliding_pairs([p for p in view.parts if labels[p.index] == "front"], up)
         for part in view.parts:
             label = labels[part.index]
             answer = PartAnswer(part.index, label, "fixed")
             if label == "front":
-                answer = self._front(view, part, handles, cat.get("fronts", "auto"))
+                kind = "slide" if part.index in sliding else cat.get("fronts", "auto")
+                answer = self._front(view, part, handles, kind)
             elif label == "knob":
                 answer = PartAnswer(part.index, "knob", "revolute")
             elif label == "cap":
@@ -189,6 +191,8 @@ class RulesReasoner(Reasoner):
         up = view.up / np.linalg.norm(view.up)
         if kind == "drop":  # an oven door: hinged along its bottom edge, opening down
             down = -(up - (up @ part.normal) * part.normal)
+            if np.linalg.norm(down) < 0.3:  # open flat: the hinge is the edge at the body
+                down = -_front_normal(view, up)
             return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, down, part.normal))
         handle = _handle_on(part, handles)
         offset = 0.0
@@ -283,16 +287,46 @@ def _hinge(part: PartView, toward: np.ndarray, opening: np.ndarray) -> tuple[int
     toward = toward / np.linalg.norm(toward)
     along = (v3[ok] - part.centroid) @ toward
     span = float(np.ptp(along))
-    edge = ok[along > along.max() - 0.2 * max(span, 1e-6)]
+    across = np.cross(opening, toward)
+    across = across / max(float(np.linalg.norm(across)), 1e-9)
+    extent = float(np.ptp((v3[ok] - part.centroid) @ across))
+    for band in (0.2, 0.35, 0.5):  # widen until the edge spans most of the part
+        edge = ok[along > along.max() - band * max(span, 1e-6)]
+        if len(edge) < 2:
+            continue
+        pos = (v3[edge] - part.centroid) @ across
+        if np.ptp(pos) >= 0.6 * extent:
+            break
     if len(edge) < 2:
         return None
-    across = np.cross(opening, toward)
     pos = (v3[edge] - part.centroid) @ across
     s, e = int(edge[np.argmin(pos)]), int(edge[np.argmax(pos)])
     axis = v3[e] - v3[s]
     if np.cross(axis, part.centroid - v3[s]) @ opening < 0:
         s, e = e, s
     return s, e
+
+
+def _sliding_pairs(fronts: list[PartView], up: np.ndarray, gap: tuple[float, float] = (0.008, 0.06)
+                   ) -> set[int]:
+    """Fronts that are sliding doors: two parallel upright panels a finger's depth apart
+    (one runs in front of the other) side by side (the rear one is partly hidden, so its
+    extent is short: 15 cm of slack). Hinged double doors are flush (no depth offset);
+    drawers stack vertically."""
+    out: set[int] = set()
+    for i, a in enumerate(fronts):
+        for b in fronts[i + 1:]:
+            if float(a.normal @ b.normal) < 0.97 or abs(float(a.normal @ up)) > 0.3:
+                continue
+            depth = abs(float((b.centroid - a.centroid) @ a.normal))
+            side = np.cross(up, a.normal)
+            side = side / max(float(np.linalg.norm(side)), 1e-9)
+            half = 0.5 * (a.extent_2d[0] + b.extent_2d[0])
+            apart = abs(float((b.centroid - a.centroid) @ side))
+            level = abs(float((b.centroid - a.centroid) @ up)) < 0.25 * max(a.extent_2d[1], 1e-6)
+            if gap[0] <= depth <= gap[1] and apart <= half + 0.15 and level:
+                out |= {a.index, b.index}
+    return out
 
 
 def _front_normal(view: ReasoningView, up: np.ndarray) -> np.ndarray:
