@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
@@ -48,5 +49,20 @@ def print_summary(result: "RunResult", console: Console | None = None) -> None:
     if result.metrics:
         console.print(headline(result.metrics))
     console.print(f"outputs in {result.out_dir}")
-    for p in result.outputs:
+    for p in _top_level(result.out_dir, result.outputs):
         console.print(f"  {p}")
+
+
+def _top_level(out_dir: Path, outputs: list[Path]) -> list[str]:
+    """One line per file or folder directly under the run directory (an exporter's mesh
+    files are summarised as their folder with a count)."""
+    groups: dict[str, list[str]] = {}
+    for p in outputs:
+        try:
+            rel = Path(p).resolve().relative_to(Path(out_dir).resolve())
+            first = rel.parts[0]
+        except (ValueError, IndexError):
+            rel, first = Path(p), str(p)
+        groups.setdefault(first, []).append(str(rel))
+    return [f"{name}/ ({len(files)} files)" if len(files) > 1 else files[0]
+            for name, files in groups.items()]
