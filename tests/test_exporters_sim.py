@@ -423,3 +423,28 @@ def test_positive_inertia_repairs_bad_tensors() -> None:
         fixed = sim_model.positive_inertia(bad, 0.5)
         w = np.linalg.eigvalsh(fixed)
         assert np.all(w > 0) and w[0] + w[1] >= w[2] * (1 - 1e-9)
+
+
+def test_a_drawer_resting_on_the_floor_and_against_a_neighbour_still_opens(tmp_path: Path) -> None:
+    """Meshes from a point field stand proud of the surface: a bottom drawer touches the
+    floor and the cabinet beside it at rest. Those resting contacts are excluded, so the
+    actuator opens it; its contacts with everything else stay."""
+    cab = dense_cabinet()
+    drawer = next(p for p in cab.parts if p.label == "drawer")
+    drawer.points = dense_box([0.02, -0.245, 0.0], [0.37, -0.225, 0.3])  # down to the floor
+    drawer.joint = Joint("prismatic", np.array([0.0, -1.0, 0.0]), np.array([0.2, -0.235, 0.15]),
+                         (0.0, 0.35), None)
+    neighbour = dense_cabinet("nb", "cabinet", (0.8, 0.0, 0.0))  # side by side, touching
+    graph = SceneGraph([cab, neighbour], provenance={"up": [0.0, 0.0, 1.0]})
+    out = tmp_path / "run"
+    exporters_by_name()["mujoco"].export(graph, out)
+    excluded = {(e.get("body1"), e.get("body2"))
+                for e in ET.parse(out / "mujoco" / "scene.xml").getroot().iter("exclude")}
+    _, _, names = _mj(out)
+    body = names[drawer.id]
+    assert ("world", body) in excluded
+    model, data, _ = _mj(out, actuate={body: 0.3})
+    data.ctrl[model.actuator(f"act_{body}").id] = 0.3
+    for _ in range(1500):
+        mujoco.mj_step(model, data)
+    assert data.qpos[model.joint(body).qposadr[0]] == pytest.approx(0.3, abs=0.03)

@@ -203,6 +203,7 @@ class SceneBuilder:
         self.asset = ET.SubElement(self.root, "asset")
         self.world = ET.SubElement(self.root, "worldbody")
         self.contact = ET.SubElement(self.root, "contact")
+        self.bounds: dict[str, tuple[np.ndarray, np.ndarray, int, bool]] = {}  # body -> box
 
     def note(self, name: str, **values: str) -> None:
         """Keep raw ids, labels, shape kinds beside the sanitized name (no empty text)."""
@@ -273,7 +274,38 @@ class SceneBuilder:
                     self.note(part.name, id=part.raw_id, label=part.label)
                     noted.add(part.name)
                 self.add_geom(el, part, body.frame, rgba)
+                self._grow_bounds(body.name, part.shape, id(model), body.joint is not None)
         for a, b in itertools.combinations([b.name for b in model.bodies], 2):
+            ET.SubElement(self.contact, "exclude", body1=a, body2=b)
+
+    def _grow_bounds(self, body: str, shape: PartShape, owner: int, moving: bool) -> None:
+        if shape.mesh is not None:
+            lo, hi = np.asarray(shape.mesh.bounds[0]), np.asarray(shape.mesh.bounds[1])
+        else:
+            lo, hi = shape.box_center - shape.box_half, shape.box_center + shape.box_half
+        if body in self.bounds:
+            plo, phi, _, _ = self.bounds[body]
+            lo, hi = np.minimum(lo, plo), np.maximum(hi, phi)
+        self.bounds[body] = (lo, hi, owner, moving)
+
+    def exclude_resting_contacts(self, floor_height: float | None, up: np.ndarray,
+                                 slack: float = 0.01) -> None:
+        """A moving part does not collide with what it already touches at rest: the floor
+        and neighbouring objects. Meshes from a point field stand a little proud of the
+        surface, so a drawer at rest would otherwise press on the floor or on the object
+        beside it, and friction would hold it shut. Contacts with anything it moves into
+        later (a robot, other objects) stay."""
+        pairs: set[tuple[str, str]] = set()
+        for name, (lo, hi, owner, moving) in self.bounds.items():
+            if not moving:
+                continue
+            if floor_height is not None and float(min(lo @ up, hi @ up)) < floor_height + slack:
+                pairs.add(("world", name))
+            for other, (olo, ohi, oowner, _) in self.bounds.items():
+                touching = bool(np.all(lo - slack <= ohi) and np.all(olo - slack <= hi))
+                if oowner != owner and touching:  # one object's pairs are excluded already
+                    pairs.add((min(name, other), max(name, other)))
+        for a, b in sorted(pairs):
             ET.SubElement(self.contact, "exclude", body1=a, body2=b)
 
     def add_environment(self, graph: SceneGraph) -> None:
@@ -285,10 +317,13 @@ class SceneBuilder:
         pts = np.array(corners) if corners else np.zeros((1, 3))
         heights = pts @ up
         center = pts.mean(axis=0)
+        floor_height = None
         if self.config.floor:
             floor_at = center + (heights.min() - 0.005 - float(center @ up)) * up
+            floor_height = float(floor_at @ up)
             ET.SubElement(self.world, "geom", name="floor", type="plane", size="0 0 0.05",
                           pos=_fmt(floor_at), quat=_fmt(quat_z_to(up)), rgba="0.8 0.8 0.8 1")
+        self.exclude_resting_contacts(floor_height, up)
         top = center + (heights.max() + 2.0 - float(center @ up)) * up
         ET.SubElement(self.world, "light", name="sun", pos=_fmt(top), dir=_fmt(-up))
 
