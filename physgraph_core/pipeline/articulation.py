@@ -83,14 +83,17 @@ def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
             if axis is None:
                 return None
             travel = 0.9 * _extent_along(view, axis)
+        if up is not None:
+            axis = snap_axis(axis, np.asarray(up, np.float64) / np.linalg.norm(up))
         return Joint("prismatic", axis, view.centroid.copy(), answer.limits or (0.0, travel))
     return None
 
 
 def snap_axis(axis: np.ndarray, up: np.ndarray, max_deg: float = 20.0) -> np.ndarray:
     """Hinges of furniture and appliances are vertical (doors) or level (lids, oven
-    doors): an axis lifted from two vertices within ``max_deg`` of either is snapped to
-    it, taking out the depth noise of the vertex lift."""
+    doors), and drawers and sliding doors move level: an axis lifted from vertices or a
+    fitted normal within ``max_deg`` of either is snapped to it, taking out the depth
+    noise of the lift."""
     c = float(axis @ up)
     if abs(c) >= np.cos(np.radians(max_deg)):
         return np.sign(c) * up

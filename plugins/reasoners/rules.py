@@ -123,7 +123,7 @@ class RulesReasoner(Reasoner):
             elif label == "open_drawer":  # seen from above: slides along the front's normal
                 answer = PartAnswer(part.index, "drawer", "prismatic",
                                     slide_edge=_edge_along(part, _front_normal(view, up)))
-            if answer.motion != "fixed" and answer.label in limits:
+            if answer.motion == "revolute" and answer.label in limits:  # angles (rad)
                 answer.limits = (float(limits[answer.label][0]), float(limits[answer.label][1]))
             answer.materials = self._materials(cat, answer.label)
             answers.append(answer)
