@@ -36,6 +36,12 @@ def ci_suite(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+def _needs_file_assets(ci: Path) -> None:
+    """ci_001 holds the kitchen counter only when the shared data folder is present."""
+    if not json.loads((ci / "suite.json").read_text())["data_dir_present"]:
+        pytest.skip("needs the shared data (ci_001's kitchen counter): set PHYSGRAPH_DATA")
+
+
 def _scene(ci: Path, name: str = "ci_000") -> Path:
     return ci / name / "gt"
 
@@ -114,6 +120,7 @@ def _no_model(queries: list[str], texts: list[str]):  # exact-grammar tests need
 
 
 def test_paraphrase_uses_minilm(ci_suite: Path) -> None:
+    _needs_file_assets(ci_suite)
     index = SceneIndex(*load_run(_scene(ci_suite, "ci_001")))
     r = OfflineQueryReasoner()
     assert r.answer(index, "pull out the upper drawer of the drawer cabinet").part_ids == ["402"]
@@ -139,6 +146,7 @@ def test_safety_rules(ci_suite: Path) -> None:
 
 
 def test_cli_query(ci_suite: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _needs_file_assets(ci_suite)
     gt = _scene(ci_suite, "ci_001")
     assert cli(["query", str(gt), "open the top left drawer of the kitchen counter"]) == 0
     out = capsys.readouterr().out
