@@ -56,7 +56,9 @@ from .sim_model import (  # noqa: F401  (convex_hull, NameTable: re-exported for
     PartModel,
     PartShape,
     convex_hull,
+    fmt_numbers,
     object_model,
+    safe_folder,
 )
 
 SCENE_FILE = "scene.xml"
@@ -93,18 +95,6 @@ def build_models(graph: SceneGraph, config) -> list[ObjectModel]:
     names = NameTable()
     settings = mesh_settings(config)
     return [object_model(obj, names, settings) for obj in graph.objects]
-
-
-def _safe_folder(name: str) -> str:
-    if not name or name in (".", "..") or Path(name).name != name or "\\" in name:
-        raise ConfigError(f"exporter.mujoco.folder must be a bare folder name, got {name!r}")
-    return name
-
-
-def _fmt(values: object) -> str:
-    """Numbers as MJCF attribute text; repr keeps full float precision."""
-    flat = np.asarray(values, dtype=np.float64).reshape(-1)
-    return " ".join(repr(float(v) + 0.0) for v in flat)  # + 0.0 turns -0.0 into 0.0
 
 
 # --- physics ----------------------------------------------------------------------------
@@ -151,9 +141,9 @@ def contact_params(material: Material) -> dict[str, str]:
     nu = float(material.poisson_ratio) if math.isfinite(material.poisson_ratio) else 0.3
     damp = min(max(1.0 + 0.5 * (nu - 0.3) / 0.2, 0.8), 1.5)
     return {
-        "solref": _fmt([0.05 * 0.08**s, damp]),
-        "solimp": _fmt([0.9 + 0.05 * s, 0.95 + 0.04 * s, 0.001]),
-        "friction": _fmt([material_friction(material, s), 0.005, 0.0001]),
+        "solref": fmt_numbers([0.05 * 0.08**s, damp]),
+        "solimp": fmt_numbers([0.9 + 0.05 * s, 0.95 + 0.04 * s, 0.001]),
+        "friction": fmt_numbers([material_friction(material, s), 0.005, 0.0001]),
     }
 
 
@@ -186,7 +176,7 @@ def quat_z_to(v: np.ndarray) -> np.ndarray:
 def full_inertia(inertia: np.ndarray) -> str:
     """MJCF ``fullinertia`` order: ixx iyy izz ixy ixz iyz."""
     i = np.asarray(inertia, float)
-    return _fmt([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])
+    return fmt_numbers([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])
 
 
 class SceneBuilder:
@@ -226,8 +216,8 @@ class SceneBuilder:
             ET.SubElement(self.asset, "mesh", name=part.name, file=filename)
             ET.SubElement(body, "geom", type="mesh", mesh=part.name, **attrs)
         else:
-            ET.SubElement(body, "geom", type="box", pos=_fmt(shape.box_center - frame),
-                          size=_fmt(shape.box_half), **attrs)
+            ET.SubElement(body, "geom", type="box", pos=fmt_numbers(shape.box_center - frame),
+                          size=fmt_numbers(shape.box_half), **attrs)
 
     def add_inertial(self, body: ET.Element, model: ObjectModel, name: str,
                      frame: np.ndarray) -> None:
@@ -235,7 +225,7 @@ class SceneBuilder:
         if mass <= 0:  # a body with no parts of its own: a tiny point mass
             mass, com = self.config.min_part_mass_kg, frame
             inertia = np.eye(3) * mass * 1e-6
-        ET.SubElement(body, "inertial", pos=_fmt(com - frame), mass=repr(float(mass)),
+        ET.SubElement(body, "inertial", pos=fmt_numbers(com - frame), mass=repr(float(mass)),
                       fullinertia=full_inertia(inertia))
 
     def add_joint(self, body: ET.Element, name: str, joint) -> None:
@@ -248,7 +238,7 @@ class SceneBuilder:
             attrs["ref"] = repr(float(joint.state))
         ET.SubElement(
             body, "joint", name=name, type="hinge" if joint.type == "revolute" else "slide",
-            pos="0 0 0", axis=_fmt(axis / np.linalg.norm(axis)), range=_fmt([lo, hi]),
+            pos="0 0 0", axis=fmt_numbers(axis / np.linalg.norm(axis)), range=fmt_numbers([lo, hi]),
             limited="true", damping=repr(float(self.config.joint_damping)),
             armature=repr(float(self.config.joint_armature)), **attrs,
         )
@@ -263,7 +253,7 @@ class SceneBuilder:
             parent = self.world if body.parent is None else elements[body.parent]
             parent_frame = np.zeros(3) if body.parent is None else frames[body.parent]
             el = ET.SubElement(parent, "body", name=body.name,
-                               pos=_fmt(body.frame - parent_frame))
+                               pos=fmt_numbers(body.frame - parent_frame))
             elements[body.name], frames[body.name] = el, body.frame
             if body.joint is not None:
                 self.add_joint(el, body.name, body.joint)
@@ -311,7 +301,7 @@ class SceneBuilder:
     def add_environment(self, graph: SceneGraph) -> None:
         """Gravity along -up, a floor under the lowest box corner, one light above."""
         up = world_up(self.config, graph)
-        self.option.set("gravity", _fmt(-9.81 * up))
+        self.option.set("gravity", fmt_numbers(-9.81 * up))
         corners = [np.array(c, float) for o in graph.objects
                    for c in itertools.product(*zip(o.aabb.min, o.aabb.max))]
         pts = np.array(corners) if corners else np.zeros((1, 3))
@@ -322,10 +312,10 @@ class SceneBuilder:
             floor_at = center + (heights.min() - 0.005 - float(center @ up)) * up
             floor_height = float(floor_at @ up)
             ET.SubElement(self.world, "geom", name="floor", type="plane", size="0 0 0.05",
-                          pos=_fmt(floor_at), quat=_fmt(quat_z_to(up)), rgba="0.8 0.8 0.8 1")
+                          pos=fmt_numbers(floor_at), quat=fmt_numbers(quat_z_to(up)), rgba="0.8 0.8 0.8 1")
         self.exclude_resting_contacts(floor_height, up)
         top = center + (heights.max() + 2.0 - float(center @ up)) * up
-        ET.SubElement(self.world, "light", name="sun", pos=_fmt(top), dir=_fmt(-up))
+        ET.SubElement(self.world, "light", name="sun", pos=fmt_numbers(top), dir=fmt_numbers(-up))
 
     def xml_bytes(self) -> bytes:
         for section in ("custom", "asset", "contact"):
@@ -360,7 +350,7 @@ class MujocoExporter(Exporter):
 
     def __init__(self, config: MujocoExporterConfig | None = None) -> None:
         self.config = config or MujocoExporterConfig(name="mujoco")
-        self.folder = _safe_folder(self.config.folder)
+        self.folder = safe_folder(self.config.folder, "mujoco")
 
     def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
         xml, meshes = build_scene(graph, self.config)

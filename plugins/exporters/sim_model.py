@@ -29,9 +29,11 @@ import itertools
 import re
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from physgraph_core.errors import ConfigError
 from physgraph_core.types import Joint, Material, ObjectNode, PartNode
 
 MIN_HALF_SIZE = 0.005  # m: boxes are at least 1 cm thick (simulators reject zero sizes)
@@ -468,3 +470,16 @@ def shape_counts(models: list[ObjectModel]) -> dict[str, int]:
         for p in m.parts:
             counts[p.shape.kind] += 1
     return counts
+
+
+def safe_folder(name: str, exporter: str) -> str:
+    """The exporter's output folder: a bare name, never a path out of the run directory."""
+    if not name or name in (".", "..") or Path(name).name != name or "\\" in name:
+        raise ConfigError(f"exporter.{exporter}.folder must be a bare folder name, got {name!r}")
+    return name
+
+
+def fmt_numbers(values: object) -> str:
+    """Numbers as XML attribute text; repr keeps full float precision."""
+    flat = np.asarray(values, dtype=np.float64).reshape(-1)
+    return " ".join(repr(float(v) + 0.0) for v in flat)  # + 0.0 turns -0.0 into 0.0

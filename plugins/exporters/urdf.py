@@ -41,7 +41,7 @@ from physgraph_core.interfaces import Exporter, PluginConfig
 from physgraph_core.types import SceneGraph
 
 from .mujoco_mjcf import build_models
-from .sim_model import ObjectModel, PartModel
+from .sim_model import ObjectModel, PartModel, fmt_numbers, safe_folder
 
 URDF_FILE = "scene.urdf"
 NAMES_FILE = "names.json"
@@ -61,17 +61,6 @@ class UrdfExporterConfig(PluginConfig):
     mesh_min_points: int = 20
     mesh_max_faces: int = 0
     check_load: bool = True  # load the URDF with yourdfpy before publishing the folder
-
-
-def _safe_folder(name: str) -> str:
-    if not name or name in (".", "..") or Path(name).name != name or "\\" in name:
-        raise ConfigError(f"exporter.urdf.folder must be a bare folder name, got {name!r}")
-    return name
-
-
-def _fmt(values: object) -> str:
-    flat = np.asarray(values, dtype=np.float64).reshape(-1)
-    return " ".join(repr(float(v) + 0.0) for v in flat)
 
 
 def _rotation_rpy(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -94,9 +83,9 @@ class UrdfBuilder:
         for tag in ("visual", "collision"):
             el = ET.SubElement(parent, tag)
             if shape.mesh is None:
-                ET.SubElement(el, "origin", xyz=_fmt(shape.box_center - frame), rpy="0 0 0")
+                ET.SubElement(el, "origin", xyz=fmt_numbers(shape.box_center - frame), rpy="0 0 0")
                 geom = ET.SubElement(el, "geometry")
-                ET.SubElement(geom, "box", size=_fmt(2 * shape.box_half))
+                ET.SubElement(geom, "box", size=fmt_numbers(2 * shape.box_half))
             else:
                 ET.SubElement(el, "origin", xyz="0 0 0", rpy="0 0 0")
                 geom = ET.SubElement(el, "geometry")
@@ -108,7 +97,7 @@ class UrdfBuilder:
 
     def _inertial(self, link: ET.Element, part: PartModel, frame: np.ndarray) -> None:
         el = ET.SubElement(link, "inertial")
-        ET.SubElement(el, "origin", xyz=_fmt(part.com - frame), rpy="0 0 0")
+        ET.SubElement(el, "origin", xyz=fmt_numbers(part.com - frame), rpy="0 0 0")
         ET.SubElement(el, "mass", value=repr(float(part.mass)))
         i = part.inertia
         ET.SubElement(el, "inertia", ixx=repr(float(i[0, 0])), ixy=repr(float(i[0, 1])),
@@ -120,7 +109,7 @@ class UrdfBuilder:
         el = ET.SubElement(self.robot, "joint", name=name, type=kind)
         ET.SubElement(el, "parent", link=parent)
         ET.SubElement(el, "child", link=child)
-        ET.SubElement(el, "origin", xyz=_fmt(xyz), rpy=_fmt(np.zeros(3) if rpy is None else rpy))
+        ET.SubElement(el, "origin", xyz=fmt_numbers(xyz), rpy=fmt_numbers(np.zeros(3) if rpy is None else rpy))
         return el
 
     def add_object(self, model: ObjectModel) -> None:
@@ -147,7 +136,7 @@ class UrdfBuilder:
                 else:
                     xyz = xyz - float(state) * axis
             el = self._joint(body.name, joint.type, body.parent, body.name, xyz, rpy)
-            ET.SubElement(el, "axis", xyz=_fmt(axis))
+            ET.SubElement(el, "axis", xyz=fmt_numbers(axis))
             lo, hi = (float(v) for v in joint.limits)
             ET.SubElement(el, "limit", lower=repr(lo), upper=repr(max(hi, lo)),
                           effort=repr(float(self.config.joint_effort)),
@@ -197,7 +186,7 @@ class UrdfExporter(Exporter):
 
     def __init__(self, config: UrdfExporterConfig | None = None) -> None:
         self.config = config or UrdfExporterConfig(name="urdf")
-        self.folder = _safe_folder(self.config.folder)
+        self.folder = safe_folder(self.config.folder, "urdf")
 
     def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
         xml, meshes, names = build_urdf(graph, self.config)
