@@ -19,25 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from physgraph_core.registry import Registry
+from physgraph_core.testing.synthetic import box_surface_points
 from physgraph_core.types import AABB, Joint, Material, ObjectNode, PartEdge, PartNode, SceneGraph
 
 WOOD = Material("wood", 1.1e10, 0.3, 600.0)
 STEEL = Material("steel", 2.0e11, 0.29, 7850.0)
-
-
-def box_surface(lo, hi, step: float) -> np.ndarray:
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    axes = [np.linspace(lo[a], hi[a], max(int(np.ceil((hi[a] - lo[a]) / step)) + 1, 2))
-            for a in range(3)]
-    pts = []
-    for a in range(3):
-        b, c = [k for k in range(3) if k != a]
-        u, v = np.meshgrid(axes[b], axes[c], indexing="ij")
-        for side in (lo[a], hi[a]):
-            p = np.empty((u.size, 3))
-            p[:, a], p[:, b], p[:, c] = side, u.ravel(), v.ravel()
-            pts.append(p)
-    return np.unique(np.concatenate(pts), axis=0)
 
 
 def cabinet(k: int, step: float) -> ObjectNode:
@@ -45,18 +31,18 @@ def cabinet(k: int, step: float) -> ObjectNode:
     i = f"obj{k}"
     parts = [
         PartNode(f"{i}/body", "body", None, WOOD,
-                 points=box_surface(o + [-0.4, -0.225, 0], o + [0.4, 0.225, 0.9], step)),
+                 points=box_surface_points(o + [-0.4, -0.225, 0], o + [0.4, 0.225, 0.9], step)),
         PartNode(f"{i}/door", "door", Joint("revolute", np.array([0.0, 0, 1]),
                                             o + [-0.37, -0.235, 0.5], (0.0, 1.6)), WOOD,
-                 points=box_surface(o + [-0.37, -0.245, 0.45], o + [0, -0.225, 0.85], step)),
+                 points=box_surface_points(o + [-0.37, -0.245, 0.45], o + [0, -0.225, 0.85], step)),
         PartNode(f"{i}/drawer", "drawer", Joint("prismatic", np.array([0.0, -1, 0]),
                                                 o + [0.2, -0.235, 0.3], (0.0, 0.35)), WOOD,
-                 points=box_surface(o + [0.02, -0.245, 0.1], o + [0.37, -0.225, 0.4], step)),
+                 points=box_surface_points(o + [0.02, -0.245, 0.1], o + [0.37, -0.225, 0.4], step)),
         PartNode(f"{i}/handle", "handle", None, STEEL,
-                 points=box_surface(o + [0.15, -0.28, 0.23], o + [0.25, -0.245, 0.27], step / 2)),
+                 points=box_surface_points(o + [0.15, -0.28, 0.23], o + [0.25, -0.245, 0.27], step / 2)),
         PartNode(f"{i}/knob", "knob", Joint("revolute", np.array([0.0, -1, 0]),
                                             o + [-0.05, -0.26, 0.65], (-1.0, 1.0)), STEEL,
-                 points=box_surface(o + [-0.07, -0.275, 0.63], o + [-0.03, -0.245, 0.67],
+                 points=box_surface_points(o + [-0.07, -0.275, 0.63], o + [-0.03, -0.245, 0.67],
                                     step / 3)),
     ]
     edges = [PartEdge(f"{i}/handle", f"{i}/drawer", "attached to"),

@@ -26,7 +26,7 @@ import pytest
 import trimesh
 import yourdfpy
 
-from physgraph_core.testing.synthetic import synthetic_graph
+from physgraph_core.testing.synthetic import box_surface_points, synthetic_graph
 from physgraph_core.types import AABB, Joint, Material, ObjectNode, PartEdge, PartNode, SceneGraph
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -38,23 +38,8 @@ urdf_mod = importlib.import_module("physgraph_plugins.exporters.urdf")
 
 WOOD = Material("wood", 1.1e10, 0.3, 600.0)
 STEEL = Material("steel", 2.0e11, 0.29, 7850.0)
+dense_box = box_surface_points  # a dense scan of every face of a box
 EVIL = "../../evil <b>&\"quote\" 'x'/..\\y"
-
-
-def dense_box(lo, hi, step: float = 0.015) -> np.ndarray:
-    """A regular grid of points on the faces of a box (like a depth scan of every face)."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    axes = [np.linspace(lo[a], hi[a], max(int(np.ceil((hi[a] - lo[a]) / step)) + 1, 2))
-            for a in range(3)]
-    pts = []
-    for a in range(3):
-        b, c = [k for k in range(3) if k != a]
-        u, v = np.meshgrid(axes[b], axes[c], indexing="ij")
-        for side in (lo[a], hi[a]):
-            p = np.empty((u.size, 3))
-            p[:, a], p[:, b], p[:, c] = side, u.ravel(), v.ravel()
-            pts.append(p)
-    return np.unique(np.concatenate(pts), axis=0)
 
 
 def dense_cabinet(obj_id: str = "cab", label: str = "cabinet", offset=(0.0, 0.0, 0.0),

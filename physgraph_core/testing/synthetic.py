@@ -39,6 +39,7 @@ from ..types import (
 
 __all__ = [
     "CABINET_ID",
+    "box_surface_points",
     "cabinet_aabb",
     "PART_IDS",
     "UP",
@@ -246,6 +247,25 @@ def _box_points(lo: tuple[float, float, float] | np.ndarray,
             pts.append(p)
     unit = np.unique(np.concatenate(pts), axis=0)
     return lo + unit * (hi - lo)
+
+
+def box_surface_points(lo: tuple[float, float, float] | np.ndarray,
+                       hi: tuple[float, float, float] | np.ndarray,
+                       step: float = 0.015) -> np.ndarray:
+    """A regular grid of points ``step`` apart on the six faces of a box: a dense scan
+    of every face (for exporters that mesh part points)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    axes = [np.linspace(lo[a], hi[a], max(int(np.ceil((hi[a] - lo[a]) / step)) + 1, 2))
+            for a in range(3)]
+    pts = []
+    for a in range(3):
+        b, c = [k for k in range(3) if k != a]
+        u, v = np.meshgrid(axes[b], axes[c], indexing="ij")
+        for side in (lo[a], hi[a]):
+            p = np.empty((u.size, 3))
+            p[:, a], p[:, b], p[:, c] = side, u.ravel(), v.ravel()
+            pts.append(p)
+    return np.unique(np.concatenate(pts), axis=0)
 
 
 def synthetic_graph() -> SceneGraph:
