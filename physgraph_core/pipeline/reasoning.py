@@ -154,8 +154,6 @@ def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params:
         labels = np.where(labels < 0, seen, labels)
     body = next((index[p.material.name] for p in node.parts if p.label == "body"), 0)
     labels = propagate_hidden(g, labels, params.knn, body)
-    centers, vlabels, vol = voxel_field(g, labels, len(materials), node.aabb, params.n_voxels)
-    field = MaterialField(materials, labels, centers, vlabels, vol)
     if wall_m is not None and wall_m > 0 and params.model == "auto":
         surface = surface_field(g, labels, materials, params.surface_cell_m)
         if closed:
@@ -163,7 +161,10 @@ def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params:
         node.mass_kg = surface.mass_kg(wall_m)
         node.mass_range_kg = shell_mass_range(surface, wall_m, candidates,
                                               tuple(params.thickness_range))
-    else:
+    else:  # solid: the paper's voxel field (only computed where it gives the mass)
+        centers, vlabels, vol = voxel_field(g, labels, len(materials), node.aabb,
+                                            params.n_voxels)
+        field = MaterialField(materials, labels, centers, vlabels, vol)
         node.mass_kg = field.mass_kg
         node.mass_range_kg = mass_range(field, candidates)
 

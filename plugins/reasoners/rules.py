@@ -107,6 +107,7 @@ class RulesReasoner(Reasoner):
         handles = [p for p in view.parts if labels[p.index] == "handle"]
         limits = cat.get("limits", {})
         up = view.up / np.linalg.norm(view.up)
+        facing = _front_normal(view, up)
         sliding = _sliding_pairs([p for p in view.parts if labels[p.index] == "front"], up)
         for part in view.parts:
             label = labels[part.index]
@@ -122,7 +123,7 @@ class RulesReasoner(Reasoner):
                 answer = PartAnswer(part.index, "lid", "revolute", hinge=_lid_hinge(view, part))
             elif label == "open_drawer":  # seen from above: slides along the front's normal
                 answer = PartAnswer(part.index, "drawer", "prismatic",
-                                    slide_edge=_edge_along(part, _front_normal(view, up)))
+                                    slide_edge=_edge_along(part, facing))
             if answer.motion == "revolute" and answer.label in limits:  # angles (rad)
                 answer.limits = (float(limits[answer.label][0]), float(limits[answer.label][1]))
             answer.materials = self._materials(cat, answer.label)
@@ -137,6 +138,7 @@ class RulesReasoner(Reasoner):
         c = self.cfg
         articulated = bool(cat.get("articulated"))
         up = view.up / np.linalg.norm(view.up)
+        facing = _front_normal(view, up)  # drawers slide along it
         labels: dict[int, str] = {}
         biggest = max(view.parts, key=lambda p: p.area_px).index if view.parts else -1
         top_part = cat.get("top")  # "lid" or "cap": the movable part on top
@@ -163,7 +165,7 @@ class RulesReasoner(Reasoner):
                     and p.index != biggest:
                 labels[p.index] = "handle"
             elif level and cat.get("drawers") and _below_top(p, up, hi) \
-                    and _edge_along(p, _front_normal(view, up)) is not None:
+                    and _edge_along(p, facing) is not None:
                 labels[p.index] = "open_drawer"  # an open drawer's floor, below the top
             elif level:
                 labels[p.index] = "top"
