@@ -86,6 +86,13 @@ def boxes_iou(box: AABB, mins: np.ndarray, maxs: np.ndarray) -> np.ndarray:
     return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
 
 
+def pose_change(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """How far the camera moved (m) and turned (deg) between two camera-to-world poses."""
+    step = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
+    cos = (np.trace(a[:3, :3].T @ b[:3, :3]) - 1.0) / 2.0
+    return step, float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+
+
 def _compatible(tracks: set[int], track_id: int | None) -> bool:
     """A detection may join an object unless both carry identities and they differ."""
     return track_id is None or not tracks or track_id in tracks
@@ -158,9 +165,7 @@ class Perception:
             self.stats.frames_with_invalid_depth += 1
         prev = self._last_pose
         if prev is not None:
-            step = float(np.linalg.norm(frame.pose[:3, 3] - prev[:3, 3]))
-            cos = (np.trace(prev[:3, :3].T @ frame.pose[:3, :3]) - 1.0) / 2.0
-            angle = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+            step, angle = pose_change(prev, frame.pose)
             if step > self.assoc.pose_jump_m or angle > self.assoc.pose_jump_deg:
                 self.stats.pose_jumps += 1
         self._last_pose = frame.pose
@@ -240,9 +245,7 @@ class Perception:
     def _same_view(self, a: KeyframeCandidate, b: KeyframeCandidate) -> bool:
         if a.pose is None or b.pose is None:
             return False
-        step = float(np.linalg.norm(a.pose[:3, 3] - b.pose[:3, 3]))
-        cos = (np.trace(a.pose[:3, :3].T @ b.pose[:3, :3]) - 1.0) / 2.0
-        turn = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+        step, turn = pose_change(a.pose, b.pose)
         return step < self.kf.min_view_change_m and turn < self.kf.min_view_change_deg
 
     def keyframe_indices(self) -> set[int]:
