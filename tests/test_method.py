@@ -200,3 +200,30 @@ def test_mst_edges_are_labelled_by_the_rule_reasoner() -> None:
     rel = {(e.source, e.target): e.relation for e in edges}
     assert rel.get(("mug", "table")) == "on"
     assert any("chair" in k for k in rel)
+
+
+def test_objects_is_idempotent_after_a_post_merge() -> None:
+    """A duplicate absorbed by the post-merge leaves the map, so asking for the objects
+    again (a count, then the builder's finish) does not absorb it a second time."""
+    from physgraph_core.pipeline.perception import TrackedObject
+
+    p = _perception([np.array([1.0, 0.0]), np.array([0.0, 1.0])])
+    g1 = np.linspace(0, 1, 6)
+    grid = np.stack(np.meshgrid(g1, g1, g1), -1)
+    pts = grid.reshape(-1, 3).astype(np.float32)
+    n = len(pts)
+
+    def gaussians(points: np.ndarray) -> Gaussians:
+        return Gaussians(points, np.repeat(np.eye(3, dtype=np.float32)[None] * 1e-4, len(points), 0),
+                         np.full(len(points), 0.5, np.float32), np.zeros((len(points), 3), np.float32),
+                         np.tile(np.array([1.0, 0.0], np.float32), (len(points), 1)))
+
+    feat = np.array([1.0, 0.0], np.float32)
+    for oid, g in ((1, gaussians(pts)), (2, gaussians(pts[: n // 2]))):
+        obj = TrackedObject(oid, g, feat.copy(), p.map.aabb(g), n_detections=3)
+        p._objects[oid] = obj
+        p._index.insert(oid, obj.aabb)
+    first = [(o.id, o.n_detections, len(o.gaussians)) for o in p.objects()]
+    second = [(o.id, o.n_detections, len(o.gaussians)) for o in p.objects()]
+    assert first == [(1, 6, first[0][2])] and second == first
+    assert p.stats.post_merged == 1

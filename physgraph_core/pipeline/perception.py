@@ -292,3 +292,11 @@ class Perception:
         big.track_ids |= small.track_ids
         for cand in small.keyframes:
             self._push_keyframe(big, cand)
+        # the map holds the merged object only: a later objects() call (the builder's
+        # finish after a count, or more streamed frames) must not absorb it again
+        del self._objects[small.id]
+        self._index.remove(small.id)
+        self._index.insert(big.id, big.aabb)
+        for track, owner in self._track_owner.items():
+            if owner == small.id:
+                self._track_owner[track] = big.id
