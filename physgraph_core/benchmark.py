@@ -80,14 +80,15 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
         n_obj = max(len(graph.objects), 1)
         out["reasoning_ms_per_object"] = 1000.0 * builder.timings["reasoning_s"] / n_obj
         truth = load_ground_truth(scene_dir)
-        m = evaluate(graph, truth.graph, graph_points(graph), truth.points, top_k=(1, 3, 5))
+        points = graph_points(graph)
+        m = evaluate(graph, truth.graph, points, truth.points, top_k=(1, 3, 5))
         out["objects_gt"] = m["objects"]["n_gt"]
         out["metrics"] = {k: m[k] for k in ("objects", "segmentation", "mass", "articulation",
                                             "scene_graph") if k in m}
         if truth.affordances is not None:  # the offline query reasoner on this graph
             from .affordance_query import evaluate_affordance
 
-            aff = evaluate_affordance(graph, graph_points(graph), truth)
+            aff = evaluate_affordance(graph, points, truth)
             out["metrics"]["affordance"] = {k: aff[k] for k in ("n_queries", "n_answered",
                                                                 "success_rate", "mean_iou")}
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
