@@ -91,8 +91,34 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
             aff = evaluate_affordance(graph, points, truth)
             out["metrics"]["affordance"] = {k: aff[k] for k in ("n_queries", "n_answered",
                                                                 "success_rate", "mean_iou")}
+        out.update(export_and_actuate(graph))
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return out
+
+
+def export_and_actuate(graph: Any) -> dict[str, Any]:
+    """Export ``graph`` to MJCF and URDF (timed), load both, and drive every joint of the
+    MJCF through its range (``actuation_check``): the figures of issue 6's export target."""
+    import tempfile
+
+    import yourdfpy
+    from physgraph_plugins.exporters.actuation_check import check_scene, predicted_axes
+
+    from .registry import load_registry
+
+    reg = load_registry()
+    with tempfile.TemporaryDirectory(prefix="physgraph_bench_") as tmp:
+        t = time.perf_counter()
+        for name in ("mujoco", "urdf"):
+            reg.create("exporter", {"name": name}, "exporter").export(graph, Path(tmp))
+        export_s = time.perf_counter() - t
+        xml = Path(tmp) / "mujoco" / "scene.xml"
+        report = check_scene(xml, predicted_axes(graph, xml)).to_dict()
+        urdf = yourdfpy.URDF.load(str(Path(tmp) / "urdf" / "scene.urdf"))
+        report["urdf_joints"] = sum(1 for j in urdf.robot.joints
+                                    if j.type in ("revolute", "prismatic", "continuous"))
+    report["graph_joints"] = sum(1 for o in graph.objects for p in o.parts if p.joint)
+    return {"export_s": export_s, "actuation": report}
 
 
 def _isolated(scene_dir: str, detector: str, reasoning: bool, stride: int = 1,
@@ -140,6 +166,15 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     if aff:
         out["affordance"] = {"n_queries": sum(a["n_queries"] for a in aff),
                              "success_rate": _weighted(aff, "success_rate", "n_queries")}
+    act = [r["actuation"] for r in runs if "actuation" in r]
+    if act:
+        out["actuation"] = {
+            **{k: sum(a[k] for a in act) for k in ("graph_joints", "joints", "urdf_joints",
+                                                    "passed", "warnings")},
+            "finite": all(a["finite"] for a in act),
+            "failed": [{"scene": a["scene"], **f} for a in act for f in a["failed"]],
+            "max_export_s": max(r["export_s"] for r in runs if "export_s" in r),
+        }
     reason = [r["reasoning_ms_per_object"] for r in runs if "reasoning_ms_per_object" in r]
     if reason:
         out["reasoning_ms_per_object"] = float(np.mean(reason))

@@ -27,7 +27,12 @@ def test_bench_ci_writes_bench_json(tmp_path: Path) -> None:
         assert r["fps"] == pytest.approx(1000.0 / r["perception_ms_per_frame"])
         assert r["metrics"]["objects"]["n_gt"] == r["objects_gt"] > 0
         assert r["reasoning_ms_per_object"] > 0
+        act = r["actuation"]  # the export stage: MJCF/URDF joints, each driven through range
+        assert act["joints"] == act["urdf_joints"] == act["graph_joints"] > 0
+        assert act["passed"] + len(act["failed"]) == act["joints"] and r["export_s"] > 0
     assert saved["peak_rss_mb"] > 50
+    pooled = saved["detectors"]["oracle"]["actuation"]
+    assert pooled["joints"] == sum(r["actuation"]["joints"] for r in rows)
     base = saved["baseline"]
     assert base["stride"] == 2 and len(base["per_scene"]["geometric"]) == 3
 

@@ -433,3 +433,51 @@ def test_a_drawer_resting_on_the_floor_and_against_a_neighbour_still_opens(tmp_p
     for _ in range(1500):
         mujoco.mj_step(model, data)
     assert data.qpos[model.joint(body).qposadr[0]] == pytest.approx(0.3, abs=0.03)
+
+
+# --- the actuation check (physgraph bench, scripts/check_exports.py) ---------------------
+
+
+def test_actuation_check_moves_every_joint_through_its_range(exported: dict) -> None:
+    from physgraph_plugins.exporters.actuation_check import check_scene, predicted_axes
+
+    xml = exported["out"] / "mujoco" / "scene.xml"
+    axes = predicted_axes(exported["graph"], xml)
+    assert len(axes) == 6
+    report = check_scene(xml, axes)
+    assert report.finite and report.warnings == 0
+    assert [j.passed for j in report.joints] == [True] * 6, report.to_dict()
+    _, _, names = _mj(exported["out"])
+    limits = {names[p.id]: p.joint.limits for _, p in _all_joints(exported["graph"])}
+    for j in report.joints:
+        lo, hi = limits[j.joint]
+        assert j.target == pytest.approx(hi) and j.reached > lo + 0.9 * (hi - lo)
+        assert j.axis_error_deg < 1.0
+    assert report.to_dict()["passed"] == 6
+
+
+def test_actuation_check_names_what_blocks_a_joint_and_a_wrong_axis(tmp_path: Path) -> None:
+    """A box standing 15 cm in front of the drawer stops it; a graph axis 30 deg off from
+    what the part does fails the axis test."""
+    from physgraph_plugins.exporters.actuation_check import check_scene, predicted_axes
+
+    cab = dense_cabinet()
+    crate = ObjectNode("crate", "box", AABB(np.array([0.1, -0.45, 0.15]),
+                                            np.array([0.3, -0.40, 0.35])), 5.0,
+                       parts=[PartNode("crate/body", "body", None, WOOD,
+                                       points=dense_box([0.1, -0.45, 0.15], [0.3, -0.40, 0.35]))])
+    graph = SceneGraph([cab, crate], provenance={"up": [0.0, 0.0, 1.0]})
+    out = tmp_path / "run"
+    exporters_by_name()["mujoco"].export(graph, out)
+    xml = out / "mujoco" / "scene.xml"
+    axes = predicted_axes(graph, xml)
+    report = {j.joint: j for j in check_scene(xml, axes).joints}
+    _, _, names = _mj(out)
+    drawer = report[names["cab/drawer"]]
+    assert not drawer.passed and drawer.blocked_by == [names["crate"]]
+    assert 0.1 < drawer.reached < 0.2  # it moved until it hit the crate
+    assert report[names["cab/door"]].passed
+    tilt = np.array([0.0, -np.cos(np.radians(30)), np.sin(np.radians(30))])
+    off = check_scene(xml, {**axes, names["cab/drawer"]: tilt})
+    drawer_off = {j.joint: j for j in off.joints}[names["cab/drawer"]]
+    assert drawer_off.axis_error_deg == pytest.approx(30.0, abs=0.5)

@@ -81,7 +81,7 @@ def _physics_table(console: Any, result: dict[str, Any]) -> None:
     console.print(t)
     g = Table(title="scene graph recall and affordance (offline query reasoner)")
     for col in ("detector", "objects R3 %", "functional R3 %", "edges R5 %", "triplets R5 %",
-                "affordance success %"):
+                "affordance success %", "joints actuated", "export s (max)"):
         g.add_column(col, justify="right")
     for det, d in rows:
         sg = d.get("scene_graph", {})
@@ -89,8 +89,11 @@ def _physics_table(console: Any, result: dict[str, Any]) -> None:
         def rec(section: str, k: str) -> str:
             return _fmt(sg.get(section, {}).get("recall", {}).get(k), 100, 1)
 
+        act = d.get("actuation")
         g.add_row(det, rec("objects", "3"), rec("functional", "3"), rec("edges", "5"),
-                  rec("triplets", "5"), _fmt(d.get("affordance", {}).get("success_rate"), 100, 1))
+                  rec("triplets", "5"), _fmt(d.get("affordance", {}).get("success_rate"), 100, 1),
+                  f"{act['passed']} / {act['graph_joints']}" if act else "-",
+                  _fmt(act.get("max_export_s") if act else None, digits=1))
     console.print(g)
 
 
