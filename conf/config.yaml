@@ -28,6 +28,11 @@ pipeline:
 
 progress: true
 
+# What `physgraph report SWEEP_DIR` tabulates (dotted metrics.json keys; empty: all).
+# The presets in conf/experiment/ name their paper table's columns.
+report:
+  metrics: []
+
 hydra:
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
@@ -36,3 +41,7 @@ hydra:
     subdir: ${hydra.job.num}
   job:
     chdir: false
+  callbacks:
+    # sweep.json over all runs when a multirun ends; lists failed runs (exit code 2)
+    sweep_summary:
+      _target_: physgraph_core.sweep.SweepSummary

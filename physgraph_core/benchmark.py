@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from .metrics.pooled import pool_metrics
+
 DEFAULT_DETECTORS = ("geometric",)
 BASELINE = ("geometric", "connected_components")  # compared on instance IoU
 BASELINE_STRIDE = 5  # every 5th frame: the baseline's whole-room masks are slow to map
@@ -55,12 +57,18 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
     src.load_gt_ids = comps.need_ground_truth_ids()
     builder = SceneGraphBuilder(comps, up=src.up, frame_lookup=src.frame)
     load_s = 0.0
+    series: dict[str, list[float]] = {"frame": [], "ms": [], "objects": [], "rss_mb": []}
     t0 = time.perf_counter()
     for i in range(len(src)):
         t = time.perf_counter()
         frame = src.frame(i)
         load_s += time.perf_counter() - t
         builder.add_frame(frame)
+        series["ms"].append(1000.0 * (time.perf_counter() - t))
+        if i % SERIES_EVERY == 0 or i == len(src) - 1:  # growth with frames and map size
+            series["frame"].append(i)
+            series["objects"].append(builder.perception.n_mapped)
+            series["rss_mb"].append(current_rss_mb())
     perception_s = time.perf_counter() - t0
     n = max(len(src), 1)
     stage = {k: 1000.0 * v / n for k, v in builder.perception.stage_seconds.items()}
@@ -74,6 +82,9 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
         "per_stage_ms": {k: round(stage.get(k, 0.0), 3) for k in STAGES},
         "objects_mapped": len(builder.perception.objects()),
         "detections_per_frame": builder.perception.stats.detections / n,
+        # per SERIES_EVERY frames: mean ms per frame since the last sample, map size, RSS
+        "series": {**{k: series[k] for k in ("frame", "objects", "rss_mb")},
+                   "ms_per_frame": _window_means(series["ms"], series["frame"])},
     }
     if reasoning:
         graph = builder.finish()
@@ -91,12 +102,34 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
             aff = evaluate_affordance(graph, points, truth)
             out["metrics"]["affordance"] = {k: aff[k] for k in ("n_queries", "n_answered",
                                                                 "success_rate", "mean_iou")}
-        out.update(export_and_actuate(graph))
+        out.update(export_and_actuate(graph, out["scene"]))
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return out
 
 
-def export_and_actuate(graph: Any) -> dict[str, Any]:
+SERIES_EVERY = 10  # frames between samples of the per-scene growth series
+
+
+def current_rss_mb() -> float:
+    """Resident memory now (not the peak): what the map holds at this frame."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, ValueError, IndexError):  # not Linux: the peak instead
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return pages * resource.getpagesize() / 2 ** 20
+
+
+def _window_means(ms: list[float], marks: list[int]) -> list[float]:
+    """Mean frame time over each window ending at a sample mark (the first: that frame)."""
+    out, start = [], 0
+    for mark in marks:
+        window = ms[start:mark + 1] or ms[mark:mark + 1]
+        out.append(float(np.mean(window)))
+        start = mark + 1
+    return out
+
+
+def export_and_actuate(graph: Any, scene: str) -> dict[str, Any]:
     """Export ``graph`` to MJCF and URDF (timed), load both, and drive every joint of the
     MJCF through its range (``actuation_check``): the figures of issue 6's export target."""
     import tempfile
@@ -113,7 +146,7 @@ def export_and_actuate(graph: Any) -> dict[str, Any]:
             reg.create("exporter", {"name": name}, "exporter").export(graph, Path(tmp))
         export_s = time.perf_counter() - t
         xml = Path(tmp) / "mujoco" / "scene.xml"
-        report = check_scene(xml, predicted_axes(graph, xml)).to_dict()
+        report = {**check_scene(xml, predicted_axes(graph, xml)).to_dict(), "scene": scene}
         urdf = yourdfpy.URDF.load(str(Path(tmp) / "urdf" / "scene.urdf"))
         report["urdf_joints"] = sum(1 for j in urdf.robot.joints
                                     if j.type in ("revolute", "prismatic", "continuous"))
@@ -153,19 +186,8 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     gt_objects = [r["objects_gt"] for r in runs if "objects_gt" in r]
     if gt_objects:
         out["objects_gt"] = sum(gt_objects)
-    art = [r["metrics"]["articulation"] for r in runs if "articulation" in r.get("metrics", {})]
-    if art:
-        out["articulation"] = pooled_articulation(art)
-    mass = [r["metrics"]["mass"] for r in runs if "mass" in r.get("metrics", {})]
-    if mass:
-        out["mass"] = pooled_mass(mass)
-    sg = [r["metrics"]["scene_graph"] for r in runs if "scene_graph" in r.get("metrics", {})]
-    if sg:
-        out["scene_graph"] = pooled_recall(sg)
-    aff = [r["metrics"]["affordance"] for r in runs if "affordance" in r.get("metrics", {})]
-    if aff:
-        out["affordance"] = {"n_queries": sum(a["n_queries"] for a in aff),
-                             "success_rate": _weighted(aff, "success_rate", "n_queries")}
+    out.update(pool_metrics([r["metrics"] for r in runs if "metrics" in r],
+                            ("articulation", "mass", "scene_graph", "affordance")))
     act = [r["actuation"] for r in runs if "actuation" in r]
     if act:
         out["actuation"] = {
@@ -178,47 +200,6 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     reason = [r["reasoning_ms_per_object"] for r in runs if "reasoning_ms_per_object" in r]
     if reason:
         out["reasoning_ms_per_object"] = float(np.mean(reason))
-    return out
-
-
-def _weighted(rows: list[dict[str, Any]], key: str, weight: str) -> float | None:
-    pairs = [(r[key], r[weight]) for r in rows if r.get(key) is not None and r.get(weight)]
-    total = sum(w for _, w in pairs)
-    return sum(v * w for v, w in pairs) / total if total else None
-
-
-def pooled_articulation(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """The suite's articulation table: every GT joint of every scene counts once (type
-    accuracy over all GT joints; MD over all revolute pairs; OE over all matched pairs)."""
-    n_gt = sum(r["n_gt"] for r in rows)
-    return {
-        "n_pred": sum(r["n_pred"] for r in rows), "n_gt": n_gt,
-        "n_matched": sum(r["n_matched"] for r in rows),
-        "joint_type_accuracy": sum(r.get("n_type_correct", 0) for r in rows) / n_gt
-        if n_gt else None,
-        "hinge_min_distance_m": _weighted(rows, "hinge_min_distance_m", "n_revolute_pairs"),
-        "orientation_error_deg": _weighted(rows, "orientation_error_deg", "n_matched"),
-    }
-
-
-def pooled_recall(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Scene-graph top-k recall over the suite: every GT node or edge counts once."""
-    out: dict[str, Any] = {}
-    for section in ("objects", "functional", "edges", "triplets"):
-        parts = [r[section] for r in rows if section in r]
-        ks = sorted({k for p in parts for k in p["recall"]}, key=int)
-        n = sum(p["n_gt"] for p in parts)
-        out[section] = {"n_gt": n, "recall": {
-            k: (sum((p["recall"].get(k) or 0.0) * p["n_gt"] for p in parts) / n if n else None)
-            for k in ks}}
-    return out
-
-
-def pooled_mass(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """The suite's mass errors: per-scene means weighted by the objects evaluated."""
-    out: dict[str, Any] = {k: _weighted(rows, k, "n_evaluated") for k in ("ade", "alde", "ape",
-                                                                           "mnre")}
-    out["n_evaluated"] = sum(r.get("n_evaluated", 0) for r in rows)
     return out
 
 

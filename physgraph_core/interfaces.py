@@ -58,6 +58,20 @@ class DataSource(ABC):
         return None
 
 
+class SceneCollection(ABC):
+    """Many scenes in one run (a benchmark suite, a dataset split). A dataset plugin may
+    build one of these instead of a ``DataSource``; ``physgraph run`` then processes each
+    scene into ``scenes/<name>/`` and pools the metrics (``docs/experiments.md``)."""
+
+    @abstractmethod
+    def scene_names(self) -> list[str]:
+        """The scenes, in processing order (names are folder-safe)."""
+
+    @abstractmethod
+    def open(self, name: str) -> DataSource:
+        """One scene's frames; raise ``InputError`` naming the file on bad data."""
+
+
 class Detector(ABC):
     """Finds object instances in one frame."""
 

@@ -28,6 +28,7 @@ from .interfaces import (
     PartSegmenter,
     PluginConfig,
     Reasoner,
+    SceneCollection,
 )
 
 ENTRY_POINT_GROUP = "physgraph"
@@ -36,8 +37,8 @@ PluginKind = Literal[
     "dataset", "detector", "embedder", "map", "part_segmenter", "reasoner", "exporter"
 ]
 KINDS: tuple[str, ...] = get_args(PluginKind)
-INTERFACE_OF: dict[str, type] = {
-    "dataset": DataSource,
+INTERFACE_OF: dict[str, type | tuple[type, ...]] = {
+    "dataset": (DataSource, SceneCollection),  # one scene, or many in one run
     "detector": Detector,
     "embedder": Embedder,
     "map": MapBackend,
@@ -135,9 +136,11 @@ class Registry:
         backend = spec.factory(cfg)
         interface = INTERFACE_OF[kind]
         if not isinstance(backend, interface):
+            wanted = " or ".join(t.__name__ for t in
+                                 (interface if isinstance(interface, tuple) else (interface,)))
             raise ConfigError(
                 f"plugin {kind}/{spec.name} from {spec.package} built a "
-                f"{type(backend).__name__}, which is not a {interface.__name__}"
+                f"{type(backend).__name__}, which is not a {wanted}"
             )
         return backend
 

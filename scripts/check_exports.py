@@ -19,9 +19,9 @@ for scene in sys.argv[1:]:
     builder = SceneGraphBuilder(_components("oracle", "oracle"), up=src.up, frame_lookup=src.frame)
     for i in range(len(src)):
         builder.add_frame(src.frame(i))
-    row = export_and_actuate(builder.finish())
+    row = export_and_actuate(builder.finish(), scene)
     for key in total:
         total[key] += row["actuation"][key]
-    print(json.dumps({"scene": scene, "export_s": round(row["export_s"], 2), **row["actuation"]}),
+    print(json.dumps({"export_s": round(row["export_s"], 2), **row["actuation"]}),
           flush=True)
 print(json.dumps({"total": total}))

@@ -27,6 +27,12 @@ def test_bench_ci_writes_bench_json(tmp_path: Path) -> None:
         assert r["fps"] == pytest.approx(1000.0 / r["perception_ms_per_frame"])
         assert r["metrics"]["objects"]["n_gt"] == r["objects_gt"] > 0
         assert r["reasoning_ms_per_object"] > 0
+        ser = r["series"]  # growth with frames: a sample every SERIES_EVERY frames, and the last
+        assert ser["frame"][0] == 0 and ser["frame"][-1] == r["frames"] - 1
+        assert len(ser["frame"]) == len(ser["objects"]) == len(ser["rss_mb"])
+        assert len(ser["ms_per_frame"]) == len(ser["frame"]) and min(ser["ms_per_frame"]) > 0
+        assert ser["objects"][0] <= ser["objects"][-1] and ser["objects"][-1] >= 1
+        assert min(ser["rss_mb"]) > 50
         act = r["actuation"]  # the export stage: MJCF/URDF joints, each driven through range
         assert act["joints"] == act["urdf_joints"] == act["graph_joints"] > 0
         assert act["passed"] + len(act["failed"]) == act["joints"] and r["export_s"] > 0
@@ -49,7 +55,7 @@ def test_summarise_weights_by_frames() -> None:
 
 
 def test_suite_articulation_counts_every_ground_truth_joint_once() -> None:
-    from physgraph_core.benchmark import pooled_articulation, pooled_mass
+    from physgraph_core.metrics.pooled import pooled_articulation, pooled_mass
 
     a = {"n_pred": 3, "n_gt": 4, "n_matched": 3, "n_type_correct": 3, "n_revolute_pairs": 1,
          "hinge_min_distance_m": 0.10, "orientation_error_deg": 2.0}
@@ -65,7 +71,7 @@ def test_suite_articulation_counts_every_ground_truth_joint_once() -> None:
 
 
 def test_suite_recall_counts_every_ground_truth_item_once() -> None:
-    from physgraph_core.benchmark import pooled_recall
+    from physgraph_core.metrics.pooled import pooled_recall
 
     def row(n: int, r3: float) -> dict:
         sec = {"n_gt": n, "recall": {"3": r3, "5": r3}}

@@ -82,6 +82,12 @@ def write_replica(root: Path, n: int = 4) -> Path:
 
 
 @pytest.fixture(scope="module")
+def suite_dir(scene_dir: Path) -> Path:
+    """A folder of scene folders (here one) for the ``suite`` reader."""
+    return scene_dir.parent
+
+
+@pytest.fixture(scope="module")
 def replica_dir(tmp_path_factory) -> Path:
     return write_replica(tmp_path_factory.mktemp("replica"))
 
@@ -120,7 +126,7 @@ def test_first_party_plugins_cover_every_kind():
 def test_first_party_plugin_conforms(kind, name, tmp_path, request):
     overrides = {}
     if kind == "dataset":
-        fixture = {"scene": "scene_dir", "replica": "replica_dir", "scannet": "scannet_dir",
+        fixture = {"scene": "scene_dir", "suite": "suite_dir", "replica": "replica_dir", "scannet": "scannet_dir",
                    "tum": "tum_dir", "redwood": "redwood_dir"}.get(name)
         if fixture is None:
             pytest.fail(f"no test data for first-party dataset plugin {name!r}: add a folder")

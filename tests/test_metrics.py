@@ -440,7 +440,7 @@ def test_eval_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert "100.00" in out and "50.00" in out  # fractions printed as percentages
     other = tmp_path / "elsewhere.json"
     assert cli_main(["eval", str(run), "--gt", str(scene), "--out", str(other)]) == 0
-    assert json.loads(other.read_text())["scene_graph"]["top_k"] == [1, 3]
+    assert json.loads(other.read_text())["scene_graph"]["top_k"] == [1, 3, 5]  # the default
     assert evaluate_run(run, scene)["objects"]["n_matched"] == 3
 
 
@@ -475,4 +475,4 @@ def test_run_summary_reads_the_nested_metrics() -> None:
     m = evaluate(copy.deepcopy(gt), gt, points, points, {}, queries)
     line = headline(m)
     assert "objects 3/3 matched" in line and "joint acc 100.0%" in line
-    assert "mIoU 100.0%" in line and "R3 obj 100.0%" in line and "affordance 0.0%" in line
+    assert "mIoU 100.0%" in line and "R5 obj 100.0%" in line and "affordance 0.0%" in line

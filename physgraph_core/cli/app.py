@@ -1,13 +1,16 @@
 """The Hydra job behind ``physgraph run``: compose, build backends, run, write outputs.
 
-Each run directory holds Hydra's config snapshot (``.hydra/``), ``scene_graph.json``
-and the other exporters' outputs, ``geometry.npz`` (object and part points, for the
-point-based metrics of ``physgraph eval``), ``provenance.json`` and, where the data
-carries ground truth, ``metrics.json``.
+Each run directory holds Hydra's config snapshot (``.hydra/``), ``status.json``
+(``physgraph_core.sweep``), ``scene_graph.json`` and the other exporters' outputs,
+``geometry.npz`` (object and part points, for the point-based metrics of ``physgraph
+eval``), ``provenance.json`` (``physgraph_core.provenance``) and, where the data carries
+ground truth, ``metrics.json``. A dataset-level run (``dataset=suite``) puts each scene's
+outputs in ``scenes/<name>/`` and the pooled metrics in ``metrics.json``.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
 from dataclasses import dataclass
@@ -18,12 +21,16 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from ..atomic import write_json
-from ..point_sets import graph_points, save_points
-from ..errors import ConfigError, PhysGraphError
+from ..errors import ConfigError, InputError, PhysGraphError
+from ..interfaces import DataSource, SceneCollection
 from ..metrics import evaluate_job
+from ..metrics.pooled import pool_metrics
 from ..pipeline.params import MASS_MODELS, PipelineParams
 from ..pipeline.run import Components, build_scene_graph
+from ..point_sets import graph_points, save_points
+from ..provenance import config_digest, run_provenance, seed_everything
 from ..registry import MULTI_KINDS, Registry, load_registry
+from ..sweep import FAILED_RUNS, is_done, mark_done, mark_failed, mark_running
 from ..types import SceneGraph
 
 log = logging.getLogger("physgraph")
@@ -56,11 +63,8 @@ def exporter_nodes(cfg: DictConfig) -> list[tuple[str, DictConfig]]:
     return [(str(key), node[key]) for key in node]
 
 
-def run_job(cfg: DictConfig, out_dir: Path, registry: Registry | None = None) -> RunResult:
-    """Everything one run does, given its composed config and output folder."""
-    registry = registry or load_registry()
-    params = pipeline_params(cfg)
-    source = registry.create("dataset", cfg.dataset, "dataset")
+def build_components(cfg: DictConfig, registry: Registry) -> tuple[Components, list]:
+    """The five stage backends and the exporters the config selects."""
     components = Components(
         detector=registry.create("detector", cfg.detector, "detector"),
         embedder=registry.create("embedder", cfg.embedder, "embedder"),
@@ -70,20 +74,118 @@ def run_job(cfg: DictConfig, out_dir: Path, registry: Registry | None = None) ->
     )
     exporters = [(name, registry.create("exporter", node, f"exporter.{name}"))
                  for name, node in exporter_nodes(cfg)]
-    graph = build_scene_graph(source, components, params, progress=bool(cfg.get("progress", True)))
-    graph.provenance["config"] = OmegaConf.to_container(cfg, resolve=True)
+    return components, exporters
+
+
+def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Registry,
+              config: dict[str, Any]) -> RunResult:
+    """One scene: build the graph, export, write geometry, provenance and metrics."""
+    params = pipeline_params(cfg)
+    seed_everything(params.seed)
+    components, exporters = build_components(cfg, registry)
+    run_info: dict[str, Any] = {}
+    graph = build_scene_graph(source, components, params, progress=bool(cfg.get("progress", True)),
+                              run_info=run_info)
+    graph.provenance["config"] = config
     outputs: list[Path] = []
     for _, exporter in exporters:
         outputs.extend(exporter.export(graph, out_dir))
     outputs.append(save_points(out_dir / "geometry.npz", graph_points(graph)))
-    write_json(out_dir / "provenance.json", graph.provenance)
+    root = getattr(source, "root", None)
+    record = {**{k: v for k, v in graph.provenance.items() if k != "config"}, **run_info}
+    write_json(out_dir / "provenance.json",
+               run_provenance(config, Path(root) if root is not None else None, record))
     metrics = None
     gt = source.ground_truth()
     if gt is not None:  # plus gt/points.npz, geometry.npz, affordances where they exist
-        root = getattr(source, "root", None)
-        metrics = evaluate_job(graph, gt, out_dir, Path(root) if root is not None else None)
+        scene_dir = Path(root) if root is not None else None
+        if scene_dir is not None and (scene_dir / "gt" / "affordances.json").is_file():
+            outputs.append(answer_gt_queries(graph, gt, scene_dir, out_dir))
+        metrics = evaluate_job(graph, gt, out_dir, scene_dir)
         write_json(out_dir / "metrics.json", metrics)
     return RunResult(out_dir, graph, outputs, metrics)
+
+
+def answer_gt_queries(graph: SceneGraph, gt: SceneGraph, scene_dir: Path, out_dir: Path) -> Path:
+    """The scene's task queries answered on this graph by the offline query reasoner,
+    as ``affordances.json`` (which ``evaluate_job`` and ``physgraph eval`` score)."""
+    from ..affordance_query import evaluate_affordance
+    from ..metrics import load_ground_truth
+
+    truth = load_ground_truth(scene_dir, gt)
+    answers = evaluate_affordance(graph, graph_points(graph), truth)["answers"]
+    return write_json(out_dir / "affordances.json", {"answers": answers})
+
+
+def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,
+                   registry: Registry, config: dict[str, Any]) -> RunResult:
+    """Every scene into ``scenes/<name>/`` (kept when done with this config: a rerun
+    resumes), a failed scene recorded and skipped, then the pooled ``metrics.json``."""
+    digest = config_digest(config)
+    rows: dict[str, dict[str, Any]] = {}
+    failed: dict[str, str] = {}
+    names = scenes.scene_names()
+    for i, name in enumerate(names):
+        scene_dir = out_dir / "scenes" / name
+        if is_done(scene_dir, digest):
+            log.info("scene %s: done before, kept", name)
+        else:
+            print(f"[{i + 1}/{len(names)}] scene {name}")
+            started = mark_running(scene_dir, digest)
+            try:
+                run_scene(cfg, scenes.open(name), scene_dir, registry, config)
+            except Exception as exc:  # noqa: BLE001 - recorded; the other scenes go on
+                mark_failed(scene_dir, digest, started, exc)
+                failed[name] = f"{type(exc).__name__}: {exc}"
+                print(f"physgraph: scene {name} failed: {exc}", file=sys.stderr)
+                continue
+            mark_done(scene_dir, digest, started)
+        metrics_file = scene_dir / "metrics.json"
+        if metrics_file.is_file():
+            rows[name] = json.loads(metrics_file.read_text())
+    metrics = None
+    if rows:
+        metrics = {**pool_metrics(list(rows.values())), "n_scenes": len(rows),
+                   "per_scene": {n: pool_metrics([m]) for n, m in rows.items()}}
+        write_json(out_dir / "metrics.json", metrics)
+    write_json(out_dir / "scenes.json", {"scenes": names, "failed": failed})
+    write_json(out_dir / "provenance.json", collection_provenance(config, scenes, out_dir, names))
+    if failed:
+        raise InputError(f"{len(failed)} of {len(names)} scenes failed: "
+                         + "; ".join(f"{n}: {e}" for n, e in failed.items()), path=out_dir)
+    return RunResult(out_dir, SceneGraph(), [out_dir / "scenes"], metrics)
+
+
+def collection_provenance(config: dict[str, Any], scenes: SceneCollection, out_dir: Path,
+                          names: list[str]) -> dict[str, Any]:
+    """The run's record: each scene's input hash and LLM cache counts, read back from the
+    scenes' own ``provenance.json`` (no data is hashed twice)."""
+    inputs: dict[str, Any] = {}
+    cache = {"hits": 0, "misses": 0}
+    for name in names:
+        try:
+            scene = json.loads((out_dir / "scenes" / name / "provenance.json").read_text())
+        except (OSError, ValueError):
+            continue
+        inputs[name] = (scene.get("input") or {}).get("sha256")
+        for key in cache:
+            cache[key] += int((scene.get("llm_cache") or {}).get(key, 0))
+    record = run_provenance(config, None, {})
+    record["input"] = {"root": str(getattr(scenes, "root", "")), "scenes": inputs}
+    record["llm_cache"] = cache
+    return record
+
+
+def run_job(cfg: DictConfig, out_dir: Path, registry: Registry | None = None) -> RunResult:
+    """Everything one run does, given its composed config and output folder."""
+    registry = registry or load_registry()
+    pipeline_params(cfg)  # a bad pipeline key fails before any data is read
+    source = registry.create("dataset", cfg.dataset, "dataset")
+    config = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(config, dict)
+    if isinstance(source, SceneCollection):
+        return run_collection(cfg, source, out_dir, registry, config)
+    return run_scene(cfg, source, out_dir, registry, config)
 
 
 def hydra_entry(argv: list[str]) -> int:
@@ -98,26 +200,42 @@ def hydra_entry(argv: list[str]) -> int:
     @hydra.main(version_base="1.3", config_path="pkg://physgraph_conf", config_name="config")
     def _main(cfg: DictConfig) -> None:
         out_dir = Path(HydraConfig.get().runtime.output_dir)
+        multirun = HydraConfig.get().mode.name == "MULTIRUN"
+        digest = config_digest(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[arg-type]
+        if multirun and is_done(out_dir, digest):  # a resumed sweep keeps finished runs
+            print(f"physgraph: {out_dir}: done before with this config, kept")
+            return
+        started = mark_running(out_dir, digest)
         try:
             result = run_job(cfg, out_dir, registry)
-        except PhysGraphError as exc:
-            print(f"physgraph: error: {exc}", file=sys.stderr)
+        except Exception as exc:  # noqa: BLE001 - recorded in status.json; see below
+            mark_failed(out_dir, digest, started, exc)
             status["code"] = 2
-            if HydraConfig.get().mode.name == "MULTIRUN":
-                write_json(out_dir / "error.json", {"error": str(exc)})
+            if not isinstance(exc, PhysGraphError):
+                if multirun:  # the other runs of the sweep go on; the traceback is kept
+                    print(f"physgraph: run {out_dir} failed: {type(exc).__name__}: {exc}",
+                          file=sys.stderr)
+                    return
+                raise
+            print(f"physgraph: error: {exc}", file=sys.stderr)
+            if multirun:
                 return
             raise SystemExit(2) from None
+        mark_done(out_dir, digest, started)
         from .summary import print_summary
 
         print_summary(result)
 
     saved = sys.argv
     sys.argv = ["physgraph run", *argv]
+    FAILED_RUNS.clear()
     try:
         _main()
     finally:
         sys.argv = saved
-    return status["code"]
+    # a sweep's runs may have run in other processes (joblib, ray): SweepSummary read
+    # their status files in this one
+    return 2 if FAILED_RUNS else status["code"]
 
 
 __all__ = ["MULTI_KINDS", "RunResult", "hydra_entry", "run_job"]

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import PhysGraphError
 
-USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench,query} ...
+USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench,query,report} ...
 
   run [OVERRIDES...] [-m]   compose conf/config.yaml with Hydra overrides and build a scene graph
   demo [--out DIR]          render the procedural demo scene and run the offline pipeline on it
@@ -19,6 +19,7 @@ USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench,q
   bench --suite {ci,full} --out DIR   time, memory and accuracy per stage (bench.json)
   query RUN_DIR "TASK" [--reasoner offline|litellm] [--top-k K] [--json]
                             the parts, interaction point and joint for a task
+  report SWEEP_DIR [--out DIR]   one table (Markdown + CSV) and plots over a sweep's runs
 """
 
 # Subcommands that live in their own module: name -> module under physgraph_core.cli whose
@@ -29,6 +30,7 @@ MODULE_COMMANDS = {
     "eval": "eval_cmd",
     "bench": "bench_cmd",
     "query": "query_cmd",
+    "report": "report_cmd",
 }
 
 

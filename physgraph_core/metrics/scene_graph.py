@@ -34,7 +34,7 @@ FUNCTIONAL_WORDS = frozenset({
     "socket", "plug", "remote", "pull",
 })
 FUNCTIONAL_PHRASES = frozenset({"power strip"})
-DEFAULT_TOP_K = (1, 3)
+DEFAULT_TOP_K = (1, 3, 5)  # the paper reports R3 for nodes, R5 for edges
 
 
 def is_functional(part: PartNode) -> bool:

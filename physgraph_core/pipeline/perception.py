@@ -253,6 +253,12 @@ class Perception:
         return {c.frame_index for o in self._objects.values() for c in o.keyframes}
 
     # -- results -------------------------------------------------------------------------
+    @property
+    def n_mapped(self) -> int:
+        """Objects in the map now (before noise removal and post-merge): what the
+        association searches, so what its cost grows with."""
+        return len(self._objects)
+
     def objects(self) -> list[TrackedObject]:
         """Mapped objects after noise removal and post-merge of duplicates."""
         kept = [o for o in self._objects.values() if o.n_detections >= self.assoc.min_detections]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -69,6 +70,7 @@ class SceneGraphBuilder:
         self._kept: dict[int, Frame] = {}
         self._seen: set[int] = set()
         self.timings: dict[str, float] = {"perception_s": 0.0}
+        self.run_info: dict[str, Any] = {}  # set by finish(): timings, reasoner usage
 
     def add_frame(self, frame: Frame) -> list[int]:
         """Map one frame; returns the object id of each kept detection."""
@@ -108,23 +110,28 @@ class SceneGraphBuilder:
         t0 = time.perf_counter()
         edges = object_edges(objects, c.reasoner, self.up)
         self.timings["graph_s"] = time.perf_counter() - t0
+        # the graph keeps what the method computed; what varies between equal runs
+        # (times, token and cache counts) goes to ``run_info`` (the run's provenance.json)
         provenance: dict[str, object] = {
             "perception": asdict(self.perception.stats),
-            "timings": dict(self.timings),
-            "stage_seconds": dict(self.perception.stage_seconds),
             "params": asdict(params),
             "reasoner_fallbacks": fallbacks,
         }
+        self.run_info = {"timings": dict(self.timings),
+                         "stage_seconds": dict(self.perception.stage_seconds)}
         usage = getattr(c.reasoner, "usage", None)
         if callable(usage):  # a model-backed reasoner's token and cost totals
             totals = usage()
-            provenance["reasoner_usage"] = {k: v for k, v in totals.items() if k != "records"}
+            self.run_info["reasoner_usage"] = {k: v for k, v in totals.items()
+                                               if k != "records"}
         return SceneGraph(objects, edges, provenance)
 
 
 def build_scene_graph(source: DataSource, components: Components,
-                      params: PipelineParams | None = None, progress: bool = True) -> SceneGraph:
-    """Run every stage over ``source``; the provenance records counts and stage times."""
+                      params: PipelineParams | None = None, progress: bool = True,
+                      run_info: dict[str, Any] | None = None) -> SceneGraph:
+    """Run every stage over ``source``; the graph's provenance records counts and
+    parameters, ``run_info`` (when given) receives the timings and reasoner usage."""
     up = np.asarray(getattr(source, "up", np.array([0.0, 0.0, 1.0])), dtype=np.float64)
     if hasattr(source, "load_gt_ids"):  # skip decoding id images nobody reads
         source.load_gt_ids = components.need_ground_truth_ids()
@@ -134,7 +141,10 @@ def build_scene_graph(source: DataSource, components: Components,
         for frame in source:
             builder.add_frame(frame)
             bar.advance(task)
-    return builder.finish(progress)
+    graph = builder.finish(progress)
+    if run_info is not None:
+        run_info.update(builder.run_info)
+    return graph
 
 
 __all__ = ["Components", "SceneGraphBuilder", "build_scene_graph"]

@@ -41,6 +41,7 @@ from ..interfaces import (
     MapBackend,
     PartSegmenter,
     Reasoner,
+    SceneCollection,
     Render,
 )
 from ..types import (
@@ -915,9 +916,10 @@ def check_plugin(registry: Any, kind: str, name: str,
         raise AssertionError(f"{kind}/{name} ({spec.package}): the factory failed on the "
                              f"config {cfg}: {type(exc).__name__}: {exc}") from exc
     interface = INTERFACE_OF[kind]
-    _require(isinstance(backend, interface), f"{kind}/{name} ({spec.package})",
+    wanted = interface if isinstance(interface, tuple) else (interface,)
+    _require(isinstance(backend, wanted), f"{kind}/{name} ({spec.package})",
              f"the factory built a {type(backend).__name__}, which is not a "
-             f"{interface.__name__}")
+             f"{' or '.join(t.__name__ for t in wanted)}")
     checks: dict[str, Callable[..., Any]] = {
         "dataset": check_dataset,
         "detector": check_detector,
@@ -928,6 +930,11 @@ def check_plugin(registry: Any, kind: str, name: str,
     }
     if kind == "exporter":
         check_exporter(backend, check_kwargs.pop("graph", None), tmp_dir)
+    elif kind == "dataset" and isinstance(backend, SceneCollection):
+        names = backend.scene_names()
+        _require(bool(names), f"dataset/{name}", "the collection has no scenes")
+        _require(len(set(names)) == len(names), f"dataset/{name}", "scene names repeat")
+        check_dataset(backend.open(names[0]), **check_kwargs)
     else:
         checks[kind](backend, **check_kwargs)
     return backend

@@ -1,0 +1,96 @@
+"""Run status on disk, so sweeps survive failures and interruptions.
+
+Why: a 40-run ablation must not die with its fifth run, nor redo 39 runs after a crash.
+Every run folder (and every scene folder of a dataset-level run) gets ``status.json``:
+``running`` when it starts, then ``done`` or ``failed`` (with the error and traceback).
+A rerun into the same folder (``hydra.sweep.dir=...``) skips what is ``done`` with the
+same config digest. ``SweepSummary`` (a Hydra callback in ``conf/config.yaml``) writes
+``sweep.json`` over all runs when a multirun ends and prints what failed.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+from .atomic import write_json
+
+STATUS_FILE = "status.json"
+SWEEP_FILE = "sweep.json"
+FAILED_RUNS: list[str] = []  # filled by SweepSummary: the run folders that failed
+
+
+def read_status(folder: Path) -> dict[str, Any] | None:
+    """``folder/status.json``, or None when absent or unreadable (then: not done)."""
+    try:
+        data = json.loads((Path(folder) / STATUS_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def is_done(folder: Path, digest: str) -> bool:
+    """Finished before with this very config: its outputs can be kept."""
+    status = read_status(folder)
+    return bool(status and status.get("state") == "done"
+                and status.get("config_digest") == digest)
+
+
+def mark_running(folder: Path, digest: str) -> float:
+    write_json(Path(folder) / STATUS_FILE, {"state": "running", "config_digest": digest})
+    return time.perf_counter()
+
+
+def mark_done(folder: Path, digest: str, started: float, **extra: Any) -> None:
+    write_json(Path(folder) / STATUS_FILE, {"state": "done", "config_digest": digest,
+                                            "seconds": time.perf_counter() - started, **extra})
+
+
+def mark_failed(folder: Path, digest: str, started: float, exc: BaseException) -> None:
+    """Record the error with its traceback (the message names the file, frame or field)."""
+    write_json(Path(folder) / STATUS_FILE, {
+        "state": "failed", "config_digest": digest, "seconds": time.perf_counter() - started,
+        "error": {"type": type(exc).__name__, "message": str(exc),
+                  "traceback": "".join(traceback.format_exception(exc))},
+    })
+
+
+def summarise_sweep(sweep_dir: Path) -> dict[str, Any]:
+    """Every run folder's state under ``sweep_dir`` (those with ``.hydra/``)."""
+    runs = []
+    for hydra_dir in sorted(Path(sweep_dir).glob("**/.hydra")):
+        folder = hydra_dir.parent
+        status = read_status(folder) or {"state": "incomplete"}
+        runs.append({"run": folder.relative_to(sweep_dir).as_posix(),
+                     "state": status.get("state"),
+                     "error": (status.get("error") or {}).get("message")})
+    counts: dict[str, int] = {}
+    for r in runs:
+        counts[str(r["state"])] = counts.get(str(r["state"]), 0) + 1
+    return {"sweep_dir": str(sweep_dir), "counts": counts, "runs": runs}
+
+
+try:  # the callback is only importable where Hydra is (always, for physgraph run)
+    from hydra.experimental.callback import Callback
+except ImportError:  # pragma: no cover
+    Callback = object  # type: ignore[assignment,misc]
+
+
+class SweepSummary(Callback):  # type: ignore[misc,valid-type]
+    """At the end of a multirun: ``sweep.json`` and one line per failed run."""
+
+    def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        if not sweep_dir.is_dir():
+            return
+        summary = summarise_sweep(sweep_dir)
+        write_json(sweep_dir / SWEEP_FILE, summary)
+        failed = [r for r in summary["runs"] if r["state"] != "done"]
+        FAILED_RUNS[:] = [r["run"] for r in failed]
+        counts = ", ".join(f"{n} {state}" for state, n in sorted(summary["counts"].items()))
+        print(f"physgraph: sweep {sweep_dir}: {len(summary['runs'])} runs ({counts})")
+        for r in failed:
+            print(f"  run {r['run']}: {r['state']}: {r['error'] or ''}".rstrip(": "))
