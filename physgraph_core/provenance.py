@@ -11,6 +11,7 @@ import hashlib
 import importlib.metadata
 import platform
 import random
+import re
 import subprocess
 from collections.abc import Mapping
 from pathlib import Path
@@ -25,6 +26,10 @@ PACKAGES = ("physgraph", "numpy", "scipy", "open3d", "opencv-python-headless", "
             "open_clip_torch", "litellm", "hydra-joblib-launcher", "hydra-ray-launcher",
             "ray", "hydra-submitit-launcher")
 _CHUNK = 1 << 20
+# config keys that never change a result: left out of the resume digest
+NOT_RESULTS = ("progress", "report")
+_SECRET_KEY = re.compile(r"(api_?key|token|secret|password|passwd|credential)", re.I)
+_URL_USER = re.compile(r"(?<=://)[^/@\s]+@")
 
 
 def seed_everything(seed: int) -> None:
@@ -54,6 +59,10 @@ def git_revision(path: Path | None = None) -> dict[str, Any] | None:
     differ from it; None for an installed (non-checkout) copy."""
     here = Path(path) if path is not None else Path(__file__).resolve().parent.parent
     try:
+        top = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"],
+                             capture_output=True, text=True, timeout=10, check=True)
+        if not (Path(top.stdout.strip()) / "physgraph_core").is_dir():
+            return None  # an installed copy inside some other repository
         rev = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
                              text=True, timeout=10, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain",
@@ -72,11 +81,16 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def input_digest(root: Path) -> dict[str, Any]:
+def input_digest(root: Path, exclude: Path | None = None) -> dict[str, Any]:
     """One SHA-256 over every file under ``root`` (relative path and content hash, in
-    sorted order), with the count and bytes; top-level files are listed one by one."""
+    sorted order), with the count and bytes; top-level files are listed one by one.
+    ``exclude``: a folder inside ``root`` left out (a run written into its data folder).
+    Costs one read of the data (about 1 GB/s)."""
     root = Path(root)
-    files = [root] if root.is_file() else sorted(p for p in root.rglob("*") if p.is_file())
+    skip = Path(exclude).resolve() if exclude is not None else None
+    files = [root] if root.is_file() else sorted(
+        p for p in root.rglob("*")
+        if p.is_file() and (skip is None or skip not in p.resolve().parents))
     h = hashlib.sha256()
     top: dict[str, str] = {}
     size = 0
@@ -103,12 +117,57 @@ def seeds(config: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def config_digest(config: Mapping[str, Any]) -> str:
-    """A run's identity for resuming: the resolved config as canonical JSON, hashed."""
+def config_digest(config: Mapping[str, Any], *, drop: tuple[str, ...] = (),
+                  **extra: Any) -> str:
+    """A run's identity for resuming: the resolved config (without the keys that change
+    no result, ``NOT_RESULTS``, nor ``drop``: dotted keys), the code revision and
+    ``extra`` (a scene's name and input fingerprint), as canonical JSON, hashed. Equal
+    digests mean the finished outputs can be kept."""
+    import copy
     import json
 
-    text = json.dumps(config, sort_keys=True, default=str, separators=(",", ":"))
+    cfg = copy.deepcopy(dict(config))
+    for key in (*NOT_RESULTS, *drop):
+        node: Any = cfg
+        *parents, leaf = key.split(".")
+        for name in parents:
+            node = node.get(name) if isinstance(node, Mapping) else None
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    git = git_revision()
+    ident = {"config": cfg, "code": git["revision"] if git else package_versions(("physgraph",)),
+             **extra}
+    text = json.dumps(ident, sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def input_fingerprint(path: Path | str | None) -> str | None:
+    """A cheap stand-in for the input hash in the resume digest: every file's relative
+    path, size and modification time under ``path`` (regenerated data re-runs)."""
+    if path is None or not Path(str(path)).exists():
+        return None
+    root = Path(str(path))
+    files = [root] if root.is_file() else sorted(p for p in root.rglob("*") if p.is_file())
+    h = hashlib.sha256()
+    for p in files:
+        st = p.stat()
+        h.update(f"{p.relative_to(root) if p != root else p.name}\0{st.st_size}\0"
+                 f"{st.st_mtime_ns}\n".encode())
+    return h.hexdigest()[:16]
+
+
+def redact(value: Any) -> Any:
+    """The config as it may be saved: values of key-, token- or password-like keys
+    replaced, and user:password@ removed from URLs (a resolved ``${oc.env:...}`` may hold
+    a secret). Names of environment variables (``*_env``) are kept."""
+    if isinstance(value, Mapping):
+        return {k: ("<redacted>" if _SECRET_KEY.search(str(k)) and not str(k).endswith("_env")
+                    and v not in (None, "") else redact(v)) for k, v in value.items()}
+    if isinstance(value, list):
+        return [redact(v) for v in value]
+    if isinstance(value, str):
+        return _URL_USER.sub("<redacted>@", value)
+    return value
 
 
 def llm_cache_counts(usage: Mapping[str, Any] | None) -> dict[str, int] | None:
@@ -119,9 +178,10 @@ def llm_cache_counts(usage: Mapping[str, Any] | None) -> dict[str, int] | None:
 
 
 def run_provenance(config: Mapping[str, Any], data_root: Path | None,
-                   run_info: Mapping[str, Any]) -> dict[str, Any]:
+                   run_info: Mapping[str, Any], out_dir: Path | None = None,
+                   digest: str | None = None) -> dict[str, Any]:
     """The ``provenance.json`` record of one run (``run_info``: the builder's timings,
-    stage seconds and reasoner usage)."""
+    stage seconds and reasoner usage; ``digest``: the resume digest it ran under)."""
     from . import __version__
 
     return {
@@ -130,10 +190,10 @@ def run_provenance(config: Mapping[str, Any], data_root: Path | None,
         "python": platform.python_version(),
         "platform": platform.platform(),
         "packages": package_versions(),
-        "config_digest": config_digest(config),
+        "config_digest": digest or config_digest(config),
         "seeds": seeds(config),
-        "input": input_digest(data_root) if data_root is not None else None,
+        "input": input_digest(data_root, out_dir) if data_root is not None else None,
         "llm_cache": llm_cache_counts(run_info.get("reasoner_usage")),
         **run_info,
-        "config": dict(config),
+        "config": redact(config),
     }

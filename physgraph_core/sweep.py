@@ -58,11 +58,21 @@ def mark_failed(folder: Path, digest: str, started: float, exc: BaseException) -
     })
 
 
-def summarise_sweep(sweep_dir: Path) -> dict[str, Any]:
-    """Every run folder's state under ``sweep_dir`` (those with ``.hydra/``)."""
+def _run_order(folder: Path) -> tuple[int, str]:
+    return (int(folder.name), "") if folder.name.isdigit() else (1 << 30, folder.as_posix())
+
+
+def summarise_sweep(sweep_dir: Path, since: float | None = None) -> dict[str, Any]:
+    """Every run folder's state under ``sweep_dir`` (those with ``.hydra/``), in job
+    order; with ``since`` (a time.time()), only the runs launched since then (Hydra
+    rewrites a job's ``.hydra/`` when it launches it), so folders left from an earlier,
+    larger sweep into the same folder do not count."""
     runs = []
-    for hydra_dir in sorted(Path(sweep_dir).glob("**/.hydra")):
-        folder = hydra_dir.parent
+    folders = sorted((h.parent for h in Path(sweep_dir).glob("**/.hydra")), key=_run_order)
+    for folder in folders:
+        stamp = folder / ".hydra" / "overrides.yaml"
+        if since is not None and (not stamp.is_file() or stamp.stat().st_mtime < since - 1.0):
+            continue
         status = read_status(folder) or {"state": "incomplete"}
         runs.append({"run": folder.relative_to(sweep_dir).as_posix(),
                      "state": status.get("state"),
@@ -82,11 +92,17 @@ except ImportError:  # pragma: no cover
 class SweepSummary(Callback):  # type: ignore[misc,valid-type]
     """At the end of a multirun: ``sweep.json`` and one line per failed run."""
 
+    def __init__(self) -> None:
+        self.started: float | None = None
+
+    def on_multirun_start(self, config: Any, **kwargs: Any) -> None:
+        self.started = time.time()
+
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         sweep_dir = Path(str(config.hydra.sweep.dir))
         if not sweep_dir.is_dir():
             return
-        summary = summarise_sweep(sweep_dir)
+        summary = summarise_sweep(sweep_dir, self.started)
         write_json(sweep_dir / SWEEP_FILE, summary)
         failed = [r for r in summary["runs"] if r["state"] != "done"]
         FAILED_RUNS[:] = [r["run"] for r in failed]

@@ -100,8 +100,8 @@ def test_joblib_launcher_gives_the_serial_results(serial_sweep: Path, small_scen
                f"dataset.path={small_scene}", f"hydra.sweep.dir={tmp_path}", *SWEEP)
     assert res.returncode == 0, res.stderr[-3000:]
     assert _graphs(tmp_path) == _graphs(serial_sweep)
-    pids = {json.loads((tmp_path / j / "status.json").read_text())["state"] for j in ("0", "1")}
-    assert pids == {"done"}
+    states = {json.loads((tmp_path / j / "status.json").read_text())["state"] for j in ("0", "1")}
+    assert states == {"done"}
 
 
 def test_ray_launcher_on_a_local_cluster_gives_the_serial_results(
@@ -128,10 +128,12 @@ def test_ray_launcher_on_a_local_cluster_gives_the_serial_results(
 
 def test_a_failed_run_is_recorded_and_the_others_finish(small_scene: Path,
                                                         tmp_path: Path) -> None:
+    """Through joblib: the runs happen in worker processes, the exit status and
+    sweep.json in the launching one."""
     missing = tmp_path / "no_such_scene"
     sweep = tmp_path / "sweep"
-    res = _run("run", "-m", f"dataset.path={missing},{small_scene}", f"hydra.sweep.dir={sweep}",
-               "exporter=[json]", "progress=false")
+    res = _run("run", "-m", "hydra/launcher=joblib", f"dataset.path={missing},{small_scene}",
+               f"hydra.sweep.dir={sweep}", "exporter=[json]", "progress=false")
     assert res.returncode == 2
     failed = json.loads((sweep / "0" / "status.json").read_text())
     assert failed["state"] == "failed" and str(missing) in failed["error"]["message"]
@@ -152,6 +154,11 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(small_scene:
     args = ("run", "-m", f"dataset.path={small_scene}", f"hydra.sweep.dir={tmp_path}",
             "exporter=[json]", "progress=false")
     assert _run(*args, "pipeline.association.lambda_geo=0.1,0.5").returncode == 0
+    # a folder left from an earlier, larger sweep into the same folder: not this sweep's
+    stale = tmp_path / "5"
+    shutil.copytree(tmp_path / "1" / ".hydra", stale / ".hydra")
+    (stale / "status.json").write_text(json.dumps({"state": "failed", "error": {}}))
+    os.utime(stale / ".hydra" / "overrides.yaml", (1e9, 1e9))
     # run 1 was cut short: its status still says running
     (tmp_path / "1" / "status.json").write_text(json.dumps({"state": "running"}))
     kept = (tmp_path / "0" / "scene_graph.json").stat().st_mtime_ns
@@ -160,6 +167,8 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(small_scene:
     assert f"{tmp_path / '0'}: done before with this config, kept" in res.stdout
     assert (tmp_path / "0" / "scene_graph.json").stat().st_mtime_ns == kept
     assert json.loads((tmp_path / "1" / "status.json").read_text())["state"] == "done"
+    counted = [r["run"] for r in json.loads((tmp_path / "sweep.json").read_text())["runs"]]
+    assert counted == ["0", "1"]  # the stale folder 5 is not counted (nor fails the exit)
     # a run whose config changed is redone, even though its folder says done
     redo = _run(*args, "pipeline.association.lambda_geo=0.1,0.9")
     assert redo.returncode == 0
@@ -168,6 +177,41 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(small_scene:
     prov = json.loads((tmp_path / "1" / "provenance.json").read_text())
     assert cfg["pipeline"]["association"]["lambda_geo"] == 0.9
     assert prov["config"]["pipeline"]["association"]["lambda_geo"] == 0.9
+
+
+def test_a_run_on_data_without_ground_truth_writes_no_metrics(small_scene: Path,
+                                                               tmp_path: Path) -> None:
+    scene = tmp_path / "scene"
+    shutil.copytree(small_scene, scene)
+    shutil.rmtree(scene / "gt")
+    res = _run("run", f"dataset.path={scene}", f"hydra.run.dir={tmp_path / 'run'}",
+               "exporter=[json]", "progress=false")
+    assert res.returncode == 0, res.stderr[-3000:]
+    run = tmp_path / "run"
+    assert (run / "scene_graph.json").is_file() and not (run / "metrics.json").exists()
+    assert not (run / "affordances.json").exists()
+    assert json.loads((run / "status.json").read_text())["state"] == "done"
+
+
+def test_secrets_never_reach_provenance_and_the_digest_ignores_non_results(
+        tmp_path: Path) -> None:
+    from physgraph_core.provenance import config_digest, git_revision, redact
+
+    cfg = {"reasoner": {"name": "litellm", "api_key": "sk-123", "api_key_env": "OPENAI_API_KEY",
+                        "api_base": "https://user:pw@host/v1", "token": None},
+           "progress": True, "report": {"metrics": ["a"]}, "pipeline": {"seed": 0}}
+    safe = redact(cfg)
+    assert safe["reasoner"]["api_key"] == "<redacted>" and "sk-123" not in json.dumps(safe)
+    assert safe["reasoner"]["api_key_env"] == "OPENAI_API_KEY"  # a name, not a secret
+    assert safe["reasoner"]["api_base"] == "https://<redacted>@host/v1"
+    assert cfg["reasoner"]["api_key"] == "sk-123"  # the input is not changed
+    same = {**cfg, "progress": False, "report": {"metrics": ["b"]}}
+    assert config_digest(cfg) == config_digest(same)
+    assert config_digest(cfg) != config_digest({**cfg, "pipeline": {"seed": 1}})
+    assert config_digest(cfg, scene="a") != config_digest(cfg, scene="b")
+    other = tmp_path / "repo"  # some other checkout: not PhysGraph's revision
+    subprocess.run(["git", "init", "-q", str(other)], check=True)
+    assert git_revision(other) is None
 
 
 def test_a_dataset_level_run_processes_every_scene_and_pools(two_scene_suite: Path,

@@ -227,3 +227,23 @@ def test_objects_is_idempotent_after_a_post_merge() -> None:
     second = [(o.id, o.n_detections, len(o.gaussians)) for o in p.objects()]
     assert first == [(1, 6, first[0][2])] and second == first
     assert p.stats.post_merged == 1
+
+
+def test_part_label_ties_go_to_the_view_that_shows_the_part_largest() -> None:
+    """One key frame sees an oven front edge-on (knob-sized), another whole: with one
+    vote each, the whole view's label wins, whatever the order of the key frames."""
+    from types import SimpleNamespace
+
+    from physgraph_core.pipeline.articulation import PartObservation, PartTrack, majority_label
+    from physgraph_core.types import PartAnswer
+
+    def obs(label: str, extent: tuple[float, float]) -> PartObservation:
+        return PartObservation(SimpleNamespace(extent_2d=extent),  # type: ignore[arg-type]
+                               PartAnswer(0, label, "fixed"), None, np.zeros((0, 3)))
+
+    edge_on, whole = obs("knob", (0.05, 0.04)), obs("door", (0.7, 0.45))
+    assert majority_label(PartTrack([edge_on, whole])) == "door"
+    assert majority_label(PartTrack([whole, edge_on])) == "door"
+    # a real majority still wins over size
+    assert majority_label(PartTrack([obs("knob", (0.05, 0.05)), obs("knob", (0.06, 0.05)),
+                                     whole])) == "knob"

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import logging
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ from ..metrics.pooled import pool_metrics
 from ..pipeline.params import MASS_MODELS, PipelineParams
 from ..pipeline.run import Components, build_scene_graph
 from ..point_sets import graph_points, save_points
-from ..provenance import config_digest, run_provenance, seed_everything
+from ..provenance import config_digest, input_fingerprint, run_provenance, seed_everything
 from ..registry import MULTI_KINDS, Registry, load_registry
 from ..sweep import FAILED_RUNS, is_done, mark_done, mark_failed, mark_running
 from ..types import SceneGraph
@@ -42,6 +43,7 @@ class RunResult:
     graph: SceneGraph
     outputs: list[Path]
     metrics: dict[str, Any] | None
+    scenes: list[str] | None = None  # a dataset-level run: its scenes (graph left empty)
 
 
 def pipeline_params(cfg: DictConfig) -> PipelineParams:
@@ -78,7 +80,7 @@ def build_components(cfg: DictConfig, registry: Registry) -> tuple[Components, l
 
 
 def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Registry,
-              config: dict[str, Any]) -> RunResult:
+              config: dict[str, Any], digest: str | None = None) -> RunResult:
     """One scene: build the graph, export, write geometry, provenance and metrics."""
     params = pipeline_params(cfg)
     seed_everything(params.seed)
@@ -94,7 +96,8 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
     root = getattr(source, "root", None)
     record = {**{k: v for k, v in graph.provenance.items() if k != "config"}, **run_info}
     write_json(out_dir / "provenance.json",
-               run_provenance(config, Path(root) if root is not None else None, record))
+               run_provenance(config, Path(root) if root is not None else None, record,
+                              out_dir, digest))
     metrics = None
     gt = source.ground_truth()
     if gt is not None:  # plus gt/points.npz, geometry.npz, affordances where they exist
@@ -119,27 +122,35 @@ def answer_gt_queries(graph: SceneGraph, gt: SceneGraph, scene_dir: Path, out_di
 
 def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,
                    registry: Registry, config: dict[str, Any]) -> RunResult:
-    """Every scene into ``scenes/<name>/`` (kept when done with this config: a rerun
-    resumes), a failed scene recorded and skipped, then the pooled ``metrics.json``."""
-    digest = config_digest(config)
+    """Every scene into ``scenes/<name>/`` (kept when done with the same config, code and
+    input: a rerun resumes), a failed scene recorded and skipped, then the pooled
+    ``metrics.json``. A config error stops the run at once (it would fail every scene)."""
+    build_components(cfg, registry)  # a bad backend config fails here, once
     rows: dict[str, dict[str, Any]] = {}
     failed: dict[str, str] = {}
     names = scenes.scene_names()
     for i, name in enumerate(names):
         scene_dir = out_dir / "scenes" / name
-        if is_done(scene_dir, digest):
-            log.info("scene %s: done before, kept", name)
-        else:
-            print(f"[{i + 1}/{len(names)}] scene {name}")
-            started = mark_running(scene_dir, digest)
-            try:
-                run_scene(cfg, scenes.open(name), scene_dir, registry, config)
-            except Exception as exc:  # noqa: BLE001 - recorded; the other scenes go on
-                mark_failed(scene_dir, digest, started, exc)
-                failed[name] = f"{type(exc).__name__}: {exc}"
-                print(f"physgraph: scene {name} failed: {exc}", file=sys.stderr)
-                continue
-            mark_done(scene_dir, digest, started)
+        digest, started = "", time.perf_counter()
+        try:
+            source = scenes.open(name)
+            root = getattr(source, "root", None)
+            digest = config_digest(config, drop=("dataset.scenes",), scene=name,
+                                   input=input_fingerprint(root))
+            if is_done(scene_dir, digest):
+                log.info("scene %s: done before, kept", name)
+            else:
+                print(f"[{i + 1}/{len(names)}] scene {name}")
+                started = mark_running(scene_dir, digest)
+                run_scene(cfg, source, scene_dir, registry, config, digest)
+                mark_done(scene_dir, digest, started)
+        except ConfigError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - recorded; the other scenes go on
+            mark_failed(scene_dir, digest, started, exc)
+            failed[name] = f"{type(exc).__name__}: {exc}"
+            print(f"physgraph: scene {name} failed: {exc}", file=sys.stderr)
+            continue
         metrics_file = scene_dir / "metrics.json"
         if metrics_file.is_file():
             rows[name] = json.loads(metrics_file.read_text())
@@ -148,12 +159,15 @@ def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,
         metrics = {**pool_metrics(list(rows.values())), "n_scenes": len(rows),
                    "per_scene": {n: pool_metrics([m]) for n, m in rows.items()}}
         write_json(out_dir / "metrics.json", metrics)
+    else:  # no ground truth (or nothing finished): no figures, not an old run's
+        (out_dir / "metrics.json").unlink(missing_ok=True)
     write_json(out_dir / "scenes.json", {"scenes": names, "failed": failed})
-    write_json(out_dir / "provenance.json", collection_provenance(config, scenes, out_dir, names))
+    done = [n for n in names if n not in failed]
+    write_json(out_dir / "provenance.json", collection_provenance(config, scenes, out_dir, done))
     if failed:
         raise InputError(f"{len(failed)} of {len(names)} scenes failed: "
                          + "; ".join(f"{n}: {e}" for n, e in failed.items()), path=out_dir)
-    return RunResult(out_dir, SceneGraph(), [out_dir / "scenes"], metrics)
+    return RunResult(out_dir, SceneGraph(), [out_dir / "scenes"], metrics, scenes=names)
 
 
 def collection_provenance(config: dict[str, Any], scenes: SceneCollection, out_dir: Path,
@@ -176,8 +190,10 @@ def collection_provenance(config: dict[str, Any], scenes: SceneCollection, out_d
     return record
 
 
-def run_job(cfg: DictConfig, out_dir: Path, registry: Registry | None = None) -> RunResult:
-    """Everything one run does, given its composed config and output folder."""
+def run_job(cfg: DictConfig, out_dir: Path, registry: Registry | None = None,
+            digest: str | None = None) -> RunResult:
+    """Everything one run does, given its composed config and output folder (``digest``:
+    the resume digest the run is recorded under)."""
     registry = registry or load_registry()
     pipeline_params(cfg)  # a bad pipeline key fails before any data is read
     source = registry.create("dataset", cfg.dataset, "dataset")
@@ -185,7 +201,7 @@ def run_job(cfg: DictConfig, out_dir: Path, registry: Registry | None = None) ->
     assert isinstance(config, dict)
     if isinstance(source, SceneCollection):
         return run_collection(cfg, source, out_dir, registry, config)
-    return run_scene(cfg, source, out_dir, registry, config)
+    return run_scene(cfg, source, out_dir, registry, config, digest)
 
 
 def hydra_entry(argv: list[str]) -> int:
@@ -201,13 +217,17 @@ def hydra_entry(argv: list[str]) -> int:
     def _main(cfg: DictConfig) -> None:
         out_dir = Path(HydraConfig.get().runtime.output_dir)
         multirun = HydraConfig.get().mode.name == "MULTIRUN"
-        digest = config_digest(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[arg-type]
-        if multirun and is_done(out_dir, digest):  # a resumed sweep keeps finished runs
-            print(f"physgraph: {out_dir}: done before with this config, kept")
-            return
-        started = mark_running(out_dir, digest)
-        try:
-            result = run_job(cfg, out_dir, registry)
+        digest, started = "", time.perf_counter()
+        try:  # resolving the config may fail too (an unset ${oc.env:...}): recorded
+            config = OmegaConf.to_container(cfg, resolve=True)
+            assert isinstance(config, dict)
+            digest = config_digest(config, input=input_fingerprint(
+                OmegaConf.select(cfg, "dataset.path", default=None)))
+            if multirun and is_done(out_dir, digest):  # a resumed sweep keeps finished runs
+                print(f"physgraph: {out_dir}: done before with this config, kept")
+                return
+            started = mark_running(out_dir, digest)
+            result = run_job(cfg, out_dir, registry, digest)
         except Exception as exc:  # noqa: BLE001 - recorded in status.json; see below
             mark_failed(out_dir, digest, started, exc)
             status["code"] = 2

@@ -35,10 +35,11 @@ def headline(m: dict[str, Any]) -> str:
 
 def print_summary(result: "RunResult", console: Console | None = None) -> None:
     console = console or Console()
-    if result.metrics and "n_scenes" in result.metrics:  # a dataset-level run
-        console.print(f"{result.metrics['n_scenes']} scenes, pooled "
-                      + headline(result.metrics))
-        console.print(f"outputs in {result.out_dir} (scenes/<name>/, metrics.json)")
+    if result.scenes is not None:  # a dataset-level run
+        if result.metrics:
+            console.print(f"{result.metrics['n_scenes']} scenes, pooled "
+                          + headline(result.metrics))
+        console.print(f"{len(result.scenes)} scenes; outputs in {result.out_dir}/scenes/<name>/")
         return
     table = Table(title="PhysGraph scene graph")
     for col in ("object", "label", "mass (kg)", "parts (joint)"):

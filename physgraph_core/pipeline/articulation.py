@@ -199,12 +199,15 @@ def group_parts(observations: list[PartObservation], radius: float = 0.03,
 
 
 def majority_label(track: PartTrack) -> str:
-    """The most frequent part label over the track (ties: the largest view's)."""
+    """The most frequent part label over the track; ties go to the view that shows the
+    part largest in metres (the most complete view: a panel seen edge-on or half hidden
+    looks knob-sized in one key frame)."""
     votes: dict[str, int] = {}
     for o in track.observations:
         votes[o.answer.label] = votes.get(o.answer.label, 0) + 1
     top = max(votes.values())
-    return next(o.answer.label for o in track.observations if votes[o.answer.label] == top)
+    tied = [o for o in track.observations if votes[o.answer.label] == top]
+    return max(tied, key=lambda o: max(o.view.extent_2d)).answer.label
 
 
 def aggregate_joint(track: PartTrack) -> Joint | None:

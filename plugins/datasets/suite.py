@@ -16,7 +16,7 @@ from omegaconf import MISSING
 from physgraph_core.errors import InputError
 from physgraph_core.interfaces import DataSource, PluginConfig, SceneCollection
 
-from .common import resolve_root
+from .common import check_selection, resolve_root
 from .scene_folder import SceneFolderConfig, SceneFolderSource
 
 
@@ -36,6 +36,7 @@ class SuiteSource(SceneCollection):
     """The scene folders under ``path`` (validated one by one when opened)."""
 
     def __init__(self, cfg: SuiteConfig) -> None:
+        check_selection(cfg.stride, cfg.max_frames, cfg.depth_trunc, "dataset")
         self.cfg = cfg
         self.root = resolve_root(cfg.path, "dataset.path", "suite")
         found = sorted(p.name for p in self.root.iterdir() if (p / "scene.json").is_file())

@@ -6,8 +6,8 @@ contact. This check is what `physgraph bench` and `scripts/check_exports.py` rep
 
 Method: a position actuator per joint (critically damped at ``hz`` on the joint's own
 inertia), gravity compensated on every articulated body, so a tilted
-slide is not read as a failure of the joint; all joints ramp together from their lower
-to their upper limit (2 s), then hold (1 s). A joint *passes* if it ends within
+slide is not read as a failure of the joint; each joint in turn, the others held at rest,
+ramps from its lower to its upper limit (2 s), then holds (1 s). A joint *passes* if it ends within
 ``tol`` of its upper limit, the state stays finite with no MuJoCo instability warnings,
 and the part's motion is about (hinge) or along (slide) the axis the scene graph
 predicted (``predicted_axes``). A joint
@@ -48,8 +48,8 @@ class ActuationReport:
     warnings: int
 
     @property
-    def passed(self) -> int:
-        return sum(j.passed for j in self.joints) if self.finite and not self.warnings else 0
+    def passed(self) -> int:  # a joint that went unstable fails alone (see check_scene)
+        return sum(j.passed for j in self.joints)
 
     def to_dict(self) -> dict[str, Any]:
         return {"scene": self.scene, "joints": len(self.joints), "passed": self.passed,
@@ -141,6 +141,19 @@ def check_scene(xml_path: Path, expected_axes: dict[str, np.ndarray] | None = No
     import mujoco
 
     xml_path = Path(xml_path)
+    messages: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(messages.append)  # not MUJOCO_LOG.TXT in the cwd
+    try:
+        return _check(mujoco, xml_path, expected_axes, ramp_s, hold_s, hz, tol,
+                      max_axis_error_deg)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def _check(mujoco: Any, xml_path: Path, expected_axes: dict[str, np.ndarray] | None,
+           ramp_s: float, hold_s: float, hz: float, tol: float,
+           max_axis_error_deg: float) -> ActuationReport:
     model, joints = _load(xml_path, hz)
     data = mujoco.MjData(model)
     ramp_steps = int(round(ramp_s / model.opt.timestep))
