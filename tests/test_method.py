@@ -247,3 +247,25 @@ def test_part_label_ties_go_to_the_view_that_shows_the_part_largest() -> None:
     # a real majority still wins over size
     assert majority_label(PartTrack([obs("knob", (0.05, 0.05)), obs("knob", (0.06, 0.05)),
                                      whole])) == "knob"
+
+
+def test_a_knob_on_its_panel_is_not_the_panel_but_a_half_seen_door_is_the_door() -> None:
+    from types import SimpleNamespace
+
+    from physgraph_core.pipeline.articulation import PartObservation, group_parts
+    from physgraph_core.types import PartAnswer
+
+    def obs(label: str, lo, hi, step: float = 0.01) -> PartObservation:
+        xs, zs = np.arange(lo[0], hi[0], step), np.arange(lo[1], hi[1], step)
+        pts = np.array([[x, 0.0, z] for x in xs for z in zs])
+        extent = (hi[0] - lo[0], hi[1] - lo[1])
+        return PartObservation(SimpleNamespace(extent_2d=extent, area_px=len(pts)),  # type: ignore[arg-type]
+                               PartAnswer(0, label, "fixed"), None, pts)
+
+    panel = obs("front", (0.0, 0.0), (0.7, 0.6))
+    knobs = [obs("knob", (x, 0.45), (x + 0.05, 0.5), 0.005) for x in (0.1, 0.3, 0.5)]
+    tracks = group_parts([panel, *knobs, obs("knob", (0.1, 0.45), (0.15, 0.5), 0.005)])
+    sizes = sorted(len(t.observations) for t in tracks)
+    assert sizes == [1, 1, 1, 2]  # the panel alone; the first knob seen twice
+    half_door = obs("door", (0.0, 0.0), (0.35, 0.6))
+    assert len(group_parts([panel, half_door])) == 1

@@ -166,12 +166,14 @@ def overlap_fraction(points: np.ndarray, tree: cKDTree, radius: float) -> float:
 
 
 def group_parts(observations: list[PartObservation], radius: float = 0.03,
-                min_overlap: float = 0.3) -> list[PartTrack]:
+                min_overlap: float = 0.3, max_size_ratio: float = 3.0) -> list[PartTrack]:
     """Match part observations across key frames by the overlap of their 3D points.
 
     Labels may differ between views (a door read as a drawer where its handle was hidden):
     the track's label and motion are then decided by majority vote. All body patches of an
-    object form one body part.
+    object form one body part. A part several times smaller or larger than a track is
+    not that part, however much it overlaps: a knob lies on its panel (every knob point
+    is near the panel), and four knobs seen in three views would outvote the panel.
     """
     tracks: list[PartTrack] = []
     trees: list[cKDTree] = []
@@ -185,6 +187,9 @@ def group_parts(observations: list[PartObservation], radius: float = 0.03,
             if t_body:
                 best = k
                 break
+            size = max(max(obs.view.extent_2d), 1e-6)
+            if max(size, t.size) > max_size_ratio * min(size, t.size):
+                continue
             ov = overlap_fraction(obs.points, trees[k], radius)
             if ov > best_overlap:
                 best, best_overlap = k, ov
