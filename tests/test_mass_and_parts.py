@@ -141,3 +141,17 @@ def test_two_fronts_a_finger_apart_in_depth_are_sliding_doors_flush_ones_hinged(
     assert [a.motion for a in ans.parts[1:]] == ["prismatic", "prismatic"]
     _, ans = _reason("cabinet", [body, door(1, 0.0, -0.02), door(2, 0.8, -0.02)], aabb)
     assert [a.motion for a in ans.parts[1:]] == ["revolute", "revolute"]
+
+
+def test_a_microwave_door_spanning_most_of_its_front_is_a_door_not_the_body() -> None:
+    """80 % of the front face: a door on a microwave (front_share 0.9), the body's own
+    face on a plain cabinet (0.75)."""
+    aabb = AABB(np.zeros(3), np.array([0.48, 0.36, 0.28]))
+    shell = _part(0, [0.24, 0.18, 0.14], [1, 0, 0], (0.36, 0.28), area=6000)  # a side
+    v = [[0.0, 0, 0.0], [0.37, 0, 0.0], [0.37, 0, 0.28], [0.0, 0, 0.28]]
+    door = _part(1, [0.185, -0.01, 0.14], [0, -1, 0], (0.37, 0.28), v, area=4000)
+    _, ans = _reason("microwave", [shell, door], aabb)
+    by = {a.part_index: a for a in ans.parts}
+    assert by[1].label == "door" and by[1].motion == "revolute"
+    _, ans = _reason("cabinet", [shell, door], aabb)
+    assert {a.part_index: a for a in ans.parts}[1].label == "body"

@@ -269,3 +269,4 @@ def test_a_knob_on_its_panel_is_not_the_panel_but_a_half_seen_door_is_the_door()
     assert sizes == [1, 1, 1, 2]  # the panel alone; the first knob seen twice
     half_door = obs("door", (0.0, 0.0), (0.35, 0.6))
     assert len(group_parts([panel, half_door])) == 1
+

@@ -170,7 +170,7 @@ class RulesReasoner(Reasoner):
             elif level:
                 labels[p.index] = "top"
             elif articulated and cat.get("fronts") != "none" and _is_panel(p) \
-                    and _face_share(p, view) < self.cfg.max_front_share:
+                    and _face_share(p, view) < cat.get("front_share", self.cfg.max_front_share):
                 labels[p.index] = "front"
             else:
                 labels[p.index] = "body"
