@@ -705,6 +705,18 @@ def answer_queries(index: SceneIndex, queries: Sequence[Any], reasoner: Any
     return answers, records
 
 
+def answer_truth_queries(graph: SceneGraph, points: PointSets | None, truth: Any,
+                         reasoner: Any | None = None) -> tuple[dict[str, list[str]],
+                                                               list[dict[str, Any]]]:
+    """``answer_queries`` for every query of ``truth.affordances`` (a
+    ``metrics.GroundTruth``) by ``reasoner`` (default: offline): answers by query id and
+    the records of the run ``affordances.json``."""
+    if truth.affordances is None:
+        raise InputError("the scene has no gt/affordances.json to evaluate against")
+    return answer_queries(SceneIndex(graph, points), truth.affordances,
+                          reasoner or OfflineQueryReasoner())
+
+
 def evaluate_affordance(graph: SceneGraph, points: PointSets | None, truth: Any,
                         reasoner: Any | None = None) -> dict[str, Any]:
     """Affordance success (``metrics.affordance``) of ``reasoner`` (default: offline)
@@ -715,11 +727,8 @@ def evaluate_affordance(graph: SceneGraph, points: PointSets | None, truth: Any,
     from .metrics.affordance import affordance_metrics
     from .metrics.parts import points_by_part
 
-    if truth.affordances is None:
-        raise InputError("the scene has no gt/affordances.json to evaluate against")
     reasoner = reasoner or OfflineQueryReasoner()
-    index = SceneIndex(graph, points)
-    answers, records = answer_queries(index, truth.affordances, reasoner)
+    answers, records = answer_truth_queries(graph, points, truth, reasoner)
     out = affordance_metrics(truth.affordances, answers, points_by_part(graph, points),
                              points_by_part(truth.graph, truth.points))
     out["answers"] = records
@@ -738,6 +747,6 @@ def evaluate_affordance_run(run_dir: Path | str, scene_dir: Path | str,
 
 __all__ = [
     "Candidate", "NoMatchError", "OfflineQueryReasoner", "QueryAnswer", "SAFETY_RULES",
-    "SceneIndex", "answer_queries", "build_answer", "escape_label", "evaluate_affordance",
+    "SceneIndex", "answer_queries", "answer_truth_queries", "build_answer", "escape_label", "evaluate_affordance",
     "evaluate_affordance_run", "grid_words", "load_run", "normalise", "safety_warnings",
 ]

@@ -175,19 +175,16 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "objects": sum(r["objects_mapped"] for r in runs),
         "frames": frames,
     }
-    ious = [r["metrics"]["segmentation"]["instance_mean_iou"] for r in runs
-            if "segmentation" in r.get("metrics", {})]
-    if ious:
-        out["instance_iou"] = float(np.mean(ious))
-    mious = [r["metrics"]["segmentation"]["miou"] for r in runs
-             if r.get("metrics", {}).get("segmentation", {}).get("miou") is not None]
-    if mious:
-        out["semantic_miou"] = float(np.mean(mious))
+    pooled = pool_metrics([r["metrics"] for r in runs if "metrics" in r])
+    seg = pooled.get("segmentation", {})
+    for key, name in (("instance_mean_iou", "instance_iou"), ("miou", "semantic_miou")):
+        if seg.get(key) is not None:  # scene means averaged over the scenes
+            out[name] = seg[key]
     gt_objects = [r["objects_gt"] for r in runs if "objects_gt" in r]
     if gt_objects:
         out["objects_gt"] = sum(gt_objects)
-    out.update(pool_metrics([r["metrics"] for r in runs if "metrics" in r],
-                            ("articulation", "mass", "scene_graph", "affordance")))
+    out.update({k: pooled[k] for k in ("articulation", "mass", "scene_graph", "affordance")
+                if k in pooled})
     act = [r["actuation"] for r in runs if "actuation" in r]
     if act:
         out["actuation"] = {

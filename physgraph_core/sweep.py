@@ -44,9 +44,9 @@ def mark_running(folder: Path, digest: str) -> float:
     return time.perf_counter()
 
 
-def mark_done(folder: Path, digest: str, started: float, **extra: Any) -> None:
+def mark_done(folder: Path, digest: str, started: float) -> None:
     write_json(Path(folder) / STATUS_FILE, {"state": "done", "config_digest": digest,
-                                            "seconds": time.perf_counter() - started, **extra})
+                                            "seconds": time.perf_counter() - started})
 
 
 def mark_failed(folder: Path, digest: str, started: float, exc: BaseException) -> None:
@@ -58,17 +58,19 @@ def mark_failed(folder: Path, digest: str, started: float, exc: BaseException) -
     })
 
 
-def _run_order(folder: Path) -> tuple[int, str]:
-    return (int(folder.name), "") if folder.name.isdigit() else (1 << 30, folder.as_posix())
-
-
 def summarise_sweep(sweep_dir: Path, since: float | None = None) -> dict[str, Any]:
     """Every run folder's state under ``sweep_dir`` (those with ``.hydra/``), in job
     order; with ``since`` (a time.time()), only the runs launched since then (Hydra
     rewrites a job's ``.hydra/`` when it launches it), so folders left from an earlier,
     larger sweep into the same folder do not count."""
+    from .errors import InputError
+    from .report import find_runs
+
+    try:
+        folders = find_runs(sweep_dir)
+    except InputError:  # no run folder (yet)
+        folders = []
     runs = []
-    folders = sorted((h.parent for h in Path(sweep_dir).glob("**/.hydra")), key=_run_order)
     for folder in folders:
         stamp = folder / ".hydra" / "overrides.yaml"
         if since is not None and (not stamp.is_file() or stamp.stat().st_mtime < since - 1.0):

@@ -264,16 +264,6 @@ EXPERIMENTS = sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "expe
                      .glob("*.yaml"))
 
 
-def _metric_keys(d: dict, prefix: str = "") -> set[str]:
-    out = set()
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out |= _metric_keys(v, f"{prefix}{k}.")
-        elif isinstance(v, (int, float)) and not isinstance(v, bool) or v is None:
-            out.add(f"{prefix}{k}")
-    return out
-
-
 def test_experiment_presets_compose_and_name_real_metrics(two_scene_suite: Path,
                                                           tmp_path: Path) -> None:
     """Every preset composes onto the suite reader, its report columns are metrics a
@@ -282,6 +272,7 @@ def test_experiment_presets_compose_and_name_real_metrics(two_scene_suite: Path,
     from omegaconf import OmegaConf
 
     from physgraph_core.registry import load_registry
+    from physgraph_core.report import flatten_metrics
 
     assert {"segmentation", "mass", "articulation", "scene_graph", "affordance",
             "ablation_backends", "ablation_lambda", "ablation_delta_s", "ablation_n_voxels",
@@ -290,7 +281,7 @@ def test_experiment_presets_compose_and_name_real_metrics(two_scene_suite: Path,
                f"hydra.run.dir={tmp_path}", "exporter=[json]", "progress=false",
                "dataset.scenes=[demo_0]")
     assert res.returncode == 0, res.stderr[-3000:]
-    written = _metric_keys(json.loads((tmp_path / "metrics.json").read_text()))
+    written = set(flatten_metrics(json.loads((tmp_path / "metrics.json").read_text())))
     load_registry().store_configs()
     with initialize_config_module(version_base="1.3", config_module="physgraph_conf"):
         for name in EXPERIMENTS:

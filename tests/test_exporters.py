@@ -297,15 +297,20 @@ def test_hinge_rotates_part_about_axis(exported: dict) -> None:
     assert angle == pytest.approx(q, abs=1e-9)
 
 
+def assert_stable(data) -> None:
+    """A finite state and none of MuJoCo's instability warnings."""
+    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
+    for warning in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+                    mujoco.mjtWarning.mjWARN_BADQVEL):
+        assert data.warning[warning].number == 0
+
+
 def test_simulation_is_stable(exported: dict) -> None:
     model, data, _ = load(exported["out"])
     assert np.allclose(model.opt.gravity, [0.0, 0.0, -9.81])
     for _ in range(200):
         mujoco.mj_step(model, data)
-    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
-    for warning in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-                    mujoco.mjtWarning.mjWARN_BADQVEL):
-        assert data.warning[warning].number == 0
+    assert_stable(data)
     lo, hi = model.jnt_range[:, 0], model.jnt_range[:, 1]
     assert np.all(data.qpos >= lo - 0.05) and np.all(data.qpos <= hi + 0.05)
 

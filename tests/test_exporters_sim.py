@@ -30,7 +30,7 @@ from physgraph_core.testing.synthetic import box_surface_points, synthetic_graph
 from physgraph_core.types import AABB, Joint, Material, ObjectNode, PartEdge, PartNode, SceneGraph
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_exporters import exporters_by_name  # noqa: E402  (loads physgraph_plugins)
+from test_exporters import assert_stable, exporters_by_name  # noqa: E402  (loads physgraph_plugins)
 
 sim_model = importlib.import_module("physgraph_plugins.exporters.sim_model")
 mjcf = importlib.import_module("physgraph_plugins.exporters.mujoco_mjcf")
@@ -199,10 +199,7 @@ def test_mjcf_position_actuators_drive_joints_stably(exported: dict) -> None:
         data.ctrl[model.actuator(f"act_{name}").id] = target
     for _ in range(1500):
         mujoco.mj_step(model, data)
-    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
-    for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-              mujoco.mjtWarning.mjWARN_BADQVEL):
-        assert data.warning[w].number == 0
+    assert_stable(data)
     for name, target in targets.items():
         j = model.joint(name)
         lo, hi = j.range

@@ -28,7 +28,7 @@ from ..metrics import evaluate_job
 from ..metrics.pooled import pool_metrics
 from ..pipeline.params import MASS_MODELS, PipelineParams
 from ..pipeline.run import Components, build_scene_graph
-from ..point_sets import graph_points, save_points
+from ..point_sets import PointSets, graph_points, save_points
 from ..provenance import config_digest, input_fingerprint, run_provenance, seed_everything
 from ..registry import MULTI_KINDS, Registry, load_registry
 from ..sweep import FAILED_RUNS, is_done, mark_done, mark_failed, mark_running
@@ -92,7 +92,8 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
     outputs: list[Path] = []
     for _, exporter in exporters:
         outputs.extend(exporter.export(graph, out_dir))
-    outputs.append(save_points(out_dir / "geometry.npz", graph_points(graph)))
+    points = graph_points(graph)
+    outputs.append(save_points(out_dir / "geometry.npz", points))
     root = getattr(source, "root", None)
     record = {**{k: v for k, v in graph.provenance.items() if k != "config"}, **run_info}
     write_json(out_dir / "provenance.json",
@@ -103,21 +104,21 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
     if gt is not None:  # plus gt/points.npz, geometry.npz, affordances where they exist
         scene_dir = Path(root) if root is not None else None
         if scene_dir is not None and (scene_dir / "gt" / "affordances.json").is_file():
-            outputs.append(answer_gt_queries(graph, gt, scene_dir, out_dir))
+            outputs.append(answer_gt_queries(graph, points, gt, scene_dir, out_dir))
         metrics = evaluate_job(graph, gt, out_dir, scene_dir)
         write_json(out_dir / "metrics.json", metrics)
     return RunResult(out_dir, graph, outputs, metrics)
 
 
-def answer_gt_queries(graph: SceneGraph, gt: SceneGraph, scene_dir: Path, out_dir: Path) -> Path:
+def answer_gt_queries(graph: SceneGraph, points: PointSets, gt: SceneGraph, scene_dir: Path,
+                      out_dir: Path) -> Path:
     """The scene's task queries answered on this graph by the offline query reasoner,
     as ``affordances.json`` (which ``evaluate_job`` and ``physgraph eval`` score)."""
-    from ..affordance_query import evaluate_affordance
+    from ..affordance_query import answer_truth_queries
     from ..metrics import load_ground_truth
 
-    truth = load_ground_truth(scene_dir, gt)
-    answers = evaluate_affordance(graph, graph_points(graph), truth)["answers"]
-    return write_json(out_dir / "affordances.json", {"answers": answers})
+    _, records = answer_truth_queries(graph, points, load_ground_truth(scene_dir, gt))
+    return write_json(out_dir / "affordances.json", {"answers": records})
 
 
 def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,

@@ -141,9 +141,10 @@ def check_scene(xml_path: Path, expected_axes: dict[str, np.ndarray] | None = No
     import mujoco
 
     xml_path = Path(xml_path)
-    messages: list[str] = []
     previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(messages.append)  # not MUJOCO_LOG.TXT in the cwd
+    # instability shows in data.warning per joint; MuJoCo would also print it and write
+    # MUJOCO_LOG.TXT into the cwd
+    mujoco.set_mju_user_warning(lambda message: None)
     try:
         return _check(mujoco, xml_path, expected_axes, ramp_s, hold_s, hz, tol,
                       max_axis_error_deg)
