@@ -193,6 +193,16 @@ def test_a_run_on_data_without_ground_truth_writes_no_metrics(small_scene: Path,
     assert json.loads((run / "status.json").read_text())["state"] == "done"
 
 
+def test_a_secret_in_the_config_is_in_no_output_file(small_scene: Path, tmp_path: Path) -> None:
+    res = _run("run", f"dataset.path={small_scene}", f"hydra.run.dir={tmp_path}",
+               "exporter=[json]", "progress=false", "+api_token=sk-not-for-files")
+    assert res.returncode == 0, res.stderr[-3000:]
+    for name in ("scene_graph.json", "provenance.json", "metrics.json", "status.json"):
+        assert "sk-not-for-files" not in (tmp_path / name).read_text(), name
+    graph = json.loads((tmp_path / "scene_graph.json").read_text())
+    assert graph["provenance"]["config"]["api_token"] == "<redacted>"
+
+
 def test_secrets_never_reach_provenance_and_the_digest_ignores_non_results(
         tmp_path: Path) -> None:
     from physgraph_core.provenance import config_digest, git_revision, redact

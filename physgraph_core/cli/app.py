@@ -29,7 +29,13 @@ from ..metrics.pooled import pool_metrics
 from ..pipeline.params import MASS_MODELS, PipelineParams
 from ..pipeline.run import Components, build_scene_graph
 from ..point_sets import PointSets, graph_points, save_points
-from ..provenance import config_digest, input_fingerprint, run_provenance, seed_everything
+from ..provenance import (
+    config_digest,
+    input_fingerprint,
+    redact,
+    run_provenance,
+    seed_everything,
+)
 from ..registry import MULTI_KINDS, Registry, load_registry
 from ..sweep import FAILED_RUNS, is_done, mark_done, mark_failed, mark_running
 from ..types import SceneGraph
@@ -88,7 +94,7 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
     run_info: dict[str, Any] = {}
     graph = build_scene_graph(source, components, params, progress=bool(cfg.get("progress", True)),
                               run_info=run_info)
-    graph.provenance["config"] = config
+    graph.provenance["config"] = redact(config)  # the graph is shared: no secrets in it
     outputs: list[Path] = []
     for _, exporter in exporters:
         outputs.extend(exporter.export(graph, out_dir))
