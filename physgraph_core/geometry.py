@@ -18,6 +18,7 @@ from .types import Intrinsics
 __all__ = [
     "backproject",
     "check_rigid",
+    "dominant_plane",
     "fit_plane",
     "normals_from_depth",
     "pixel_rays",
@@ -215,3 +216,32 @@ def fit_plane(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     d = float(-normal @ centroid)
     rms = float(np.sqrt(np.mean((pts @ normal + d) ** 2)))
     return normal, d, rms
+
+
+def dominant_plane(points: np.ndarray, threshold: float = 0.01, iterations: int = 200,
+                   min_inliers: int = 10) -> tuple[np.ndarray, float, np.ndarray]:
+    """The plane most points lie on (RANSAC, Open3D's ``segment_plane``), refitted by
+    least squares on its inliers.
+
+    A part's mask often shows more than one face (an open drawer's front and side, a
+    door and its edge, a knob's panel around a corner); a least-squares plane through
+    all of them tilts between the faces, while the largest face is the one that moves
+    or carries the part. Returns ``(normal, d, inliers)`` with ``normal`` signed as in
+    ``fit_plane`` and ``inliers`` a boolean mask over the finite rows of ``points``.
+    Seeded, so the same points give the same plane. Falls back to ``fit_plane`` over
+    all points when fewer than ``min_inliers`` are found.
+    """
+    import open3d as o3d
+
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    inliers = np.ones(len(pts), dtype=bool)
+    if len(pts) >= max(min_inliers, 3):
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+        o3d.utility.random.seed(0)
+        _, index = cloud.segment_plane(float(threshold), 3, int(iterations))
+        if len(index) >= min_inliers:
+            inliers = np.zeros(len(pts), dtype=bool)
+            inliers[np.asarray(index, dtype=np.int64)] = True
+    normal, d, _ = fit_plane(pts[inliers])
+    return normal, d, inliers

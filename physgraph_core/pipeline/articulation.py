@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..geometry import dominant_plane
 from ..types import AABB, Joint, Material, PartAnswer, PartView
 
 DEFAULT_REVOLUTE_LIMITS = (0.0, float(np.pi / 2))
@@ -50,17 +51,21 @@ def _unit(v: np.ndarray) -> np.ndarray | None:
 
 
 def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
-               up: np.ndarray | None = None, support_normal: np.ndarray | None = None
-               ) -> Joint | None:
+               up: np.ndarray | None = None, support_normal: np.ndarray | None = None,
+               frame: np.ndarray | None = None) -> Joint | None:
     """The 3D joint an answer describes, or None when it is fixed or not liftable.
     ``support_normal``: the normal of the panel a knob sits on (better fitted than the
-    knob's own few pixels); see ``support_normal``."""
+    knob's own few pixels); see ``support_normal``. ``frame``: the object's axes, which
+    joint axes snap to (``snap_axis``)."""
+    up_unit = None if up is None else np.asarray(up, np.float64) / np.linalg.norm(up)
     if answer.motion == "revolute":
         limits = answer.limits or DEFAULT_REVOLUTE_LIMITS
         if answer.hinge is None:  # knob or cap: axis normal to the supporting plane
             axis = view.normal.copy() if support_normal is None else support_normal.copy()
-            if answer.spin_axis == "up" and up is not None:
-                axis = np.asarray(up, np.float64) / np.linalg.norm(up)
+            if answer.spin_axis == "up" and up_unit is not None:
+                axis = up_unit.copy()
+            elif frame is not None and up_unit is not None:
+                axis = snap_axis(axis, up_unit, frame=frame)
             return Joint("revolute", axis, view.centroid.copy(), limits)
         s, e = answer.hinge
         n_vert = len(view.vertices_3d)
@@ -69,8 +74,8 @@ def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
         axis = _unit(view.vertices_3d[e] - view.vertices_3d[s])
         if axis is None:
             return None
-        if up is not None:
-            axis = snap_axis(axis, np.asarray(up, np.float64) / np.linalg.norm(up))
+        if up_unit is not None:
+            axis = snap_axis(axis, up_unit, frame=frame)
         return Joint("revolute", axis, view.vertices_3d[s].copy(), limits)
     if answer.motion == "prismatic":
         if answer.slide_edge is None:  # a drawer: out along the normal, about its depth
@@ -83,17 +88,25 @@ def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
             if axis is None:
                 return None
             travel = 0.9 * _extent_along(view, axis)
-        if up is not None:
-            axis = snap_axis(axis, np.asarray(up, np.float64) / np.linalg.norm(up))
+        if up_unit is not None:
+            axis = snap_axis(axis, up_unit, frame=frame)
         return Joint("prismatic", axis, view.centroid.copy(), answer.limits or (0.0, travel))
     return None
 
 
-def snap_axis(axis: np.ndarray, up: np.ndarray, max_deg: float = 20.0) -> np.ndarray:
+def snap_axis(axis: np.ndarray, up: np.ndarray, max_deg: float = 20.0,
+              frame: np.ndarray | None = None, frame_deg: float = 30.0) -> np.ndarray:
     """Hinges of furniture and appliances are vertical (doors) or level (lids, oven
     doors), and drawers and sliding doors move level: an axis lifted from vertices or a
     fitted normal within ``max_deg`` of either is snapped to it, taking out the depth
-    noise of the lift."""
+    noise of the lift. With the object's ``frame`` (see ``object_frame``) an axis within
+    ``frame_deg`` of one of its three axes is snapped to that axis first: furniture is
+    box-shaped, and its joints turn and slide along its edges."""
+    if frame is not None:
+        cos = frame.T @ axis
+        k = int(np.argmax(np.abs(cos)))
+        if abs(float(cos[k])) >= np.cos(np.radians(frame_deg)):
+            return np.sign(cos[k]) * frame[:, k]
     c = float(axis @ up)
     if abs(c) >= np.cos(np.radians(max_deg)):
         return np.sign(c) * up
@@ -103,18 +116,55 @@ def snap_axis(axis: np.ndarray, up: np.ndarray, max_deg: float = 20.0) -> np.nda
     return axis
 
 
+def object_frame(views: list[PartView], up: np.ndarray, max_tilt_deg: float = 15.0,
+                 min_agreement: float = 0.6) -> np.ndarray | None:
+    """The object's own axes (3x3, columns: two level directions and ``up``), or None.
+
+    Box-shaped objects show upright faces whose normals are 90 degrees apart: the
+    circular mean of four times their heading (weighted by face area) gives the
+    object's heading modulo 90 degrees. None when too few upright faces are seen or
+    they do not agree (a round object; ``min_agreement`` is the mean resultant length).
+    """
+    up = np.asarray(up, np.float64) / np.linalg.norm(up)
+    ref = np.cross(up, [1.0, 0.0, 0.0])
+    if np.linalg.norm(ref) < 0.5:
+        ref = np.cross(up, [0.0, 1.0, 0.0])
+    ref = ref / np.linalg.norm(ref)
+    ref2 = np.cross(up, ref)
+    total, weight = 0j, 0.0
+    for v in views:
+        n = v.normal
+        if abs(float(n @ up)) > np.sin(np.radians(max_tilt_deg)):
+            continue
+        w = float(v.extent_2d[0] * v.extent_2d[1])
+        total += w * np.exp(4j * np.arctan2(float(n @ ref2), float(n @ ref)))
+        weight += w
+    if weight <= 0.0 or abs(total) < min_agreement * weight:
+        return None
+    heading = np.angle(total) / 4.0
+    a = np.cos(heading) * ref + np.sin(heading) * ref2
+    return np.stack([a, np.cross(up, a), up], axis=1)
+
+
 def support_normal(view_parts: list[PartView], part: PartView,
-                   max_angle_deg: float = 35.0) -> np.ndarray | None:
-    """Normal of the largest other patch facing about the same way as ``part`` (the
-    panel a knob is mounted on), or None."""
-    cos = np.cos(np.radians(max_angle_deg))
-    best = None
-    for p in view_parts:
-        if p.index != part.index and p.area_px > 4 * part.area_px \
-                and float(p.normal @ part.normal) > cos:
-            if best is None or p.area_px > best.area_px:
-                best = p
-    return None if best is None else best.normal
+                   max_angle_deg: float = 35.0, reach: float = 2.0) -> np.ndarray | None:
+    """Normal of the surface a knob is mounted on, or None: the dominant plane of the
+    other parts' points around the knob (within ``reach`` times its size), when it
+    faces about the same way as the knob. Fitted locally, since the patch the knob sits
+    on may wrap round the object's corner (a body mask shows front and side)."""
+    if part.points is None or len(part.points) == 0:
+        return None
+    radius = max(reach * max(part.extent_2d), 0.05)
+    near = [p.points[np.linalg.norm(p.points - part.centroid, axis=1) < radius]
+            for p in view_parts if p.index != part.index and p.points is not None
+            and p.area_px > 4 * part.area_px]
+    pts = np.concatenate(near) if near else np.zeros((0, 3))
+    if len(pts) < 30:
+        return None
+    normal, _, _ = dominant_plane(pts[:: max(1, len(pts) // 2000)], threshold=0.005)
+    if normal @ part.normal < 0:
+        normal = -normal
+    return normal if float(normal @ part.normal) > np.cos(np.radians(max_angle_deg)) else None
 
 
 def _extent_along(view: PartView, axis: np.ndarray) -> float:

@@ -19,8 +19,9 @@ from .articulation import (
     aggregate_joint,
     aggregate_materials,
     group_parts,
-    majority_label,
     lift_joint,
+    majority_label,
+    object_frame,
     support_normal,
 )
 from .material_field import (
@@ -64,6 +65,9 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
         if answer.wall_thickness_m is not None:
             walls.append(float(answer.wall_thickness_m))
             closed.append(answer.closed_shell)
+        views.append((frame, view, answer))
+    axes = object_frame([pv for _, view, _ in views for pv in view.parts], up)
+    for _, view, answer in views:
         by_index = {a.part_index: a for a in answer.parts}
         for pv in view.parts:
             ans = by_index.get(pv.index)
@@ -71,9 +75,8 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
                 continue
             pts = pv.points if pv.points is not None else np.zeros((0, 3))
             support = support_normal(view.parts, pv) if ans.hinge is None else None
-            joint = lift_joint(pv, ans, obj.aabb, up, support)
+            joint = lift_joint(pv, ans, obj.aabb, up, support, axes)
             observations.append(PartObservation(pv, ans, joint, pts))
-        views.append((frame, view))
     tracks = group_parts(observations)
     parts = [_part_node(object_id, i, t) for i, t in enumerate(tracks)]
     node = ObjectNode(
@@ -89,7 +92,7 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
         keyframes=[k.frame_index for k in keyframes],
     )
     wall = float(np.median(walls)) if walls and len(walls) * 2 >= len(views) else None
-    _assign_mass(node, tracks, views, mass, wall, sum(closed) * 2 > len(closed))
+    _assign_mass(node, tracks, [(f, v) for f, v, _ in views], mass, wall, sum(closed) * 2 > len(closed))
     return node
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..geometry import backproject, fit_plane, transform_points
+from ..geometry import backproject, dominant_plane, transform_points
 from ..types import AABB, Frame, PartView, ReasoningView
 
 
@@ -63,9 +63,13 @@ def part_view(frame: Frame, mask: np.ndarray, index: int, up: np.ndarray,
     pts = backproject(frame.depth, frame.intrinsics, frame.pose, mask, stride)
     if len(pts) < 10:
         return None
-    normal, _, _ = fit_plane(pts[:: max(1, len(pts) // 2000)])
     cam_center = frame.pose[:3, 3]
     centroid = pts.mean(axis=0)
+    # the part's main face: a mask showing a drawer's front and side tilts a
+    # least-squares plane between them; depth noise grows with distance squared
+    dist = float(np.linalg.norm(centroid - cam_center))
+    normal, _, _ = dominant_plane(pts[:: max(1, len(pts) // 2000)],
+                                  threshold=max(0.01, 0.003 * dist ** 2))
     if normal @ (cam_center - centroid) < 0:
         normal = -normal
     h, v = in_plane_axes(normal, up, frame.pose)

@@ -197,16 +197,18 @@ class RulesReasoner(Reasoner):
                 down = -_front_normal(view, up)
             return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, down, part.normal))
         handle = _handle_on(part, handles)
-        offset = 0.0
+        offset: float | None = None
         if handle is not None:
             offset = float((handle.centroid - part.centroid) @ h_axis) / max(w, 1e-6)
-        if handle is not None and abs(offset) > self.cfg.side_offset:
+        else:  # a handle of the front's own part (one mesh, one mask): what stands out
+            offset = _protrusion_offset(part, h_axis)
+        if offset is not None and abs(offset) > self.cfg.side_offset:
             hinge_side = -np.sign(offset)  # hinge on the edge away from the handle
             return PartAnswer(part.index, "door", "revolute",
                               hinge=_hinge(part, hinge_side * h_axis, part.normal))
         object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
         short = h < self.cfg.drawer_height_share * object_height  # drawers are short fronts
-        if short and (w >= 1.2 * h or handle is not None):
+        if short and (w >= 1.2 * h or offset is not None):
             return PartAnswer(part.index, "drawer", "prismatic")
         # a tall front with no telling handle: hinge on the side nearer the object's edge
         rel = (part.centroid - view.object_aabb.center) @ h_axis
@@ -276,6 +278,23 @@ def _handle_on(part: PartView, handles: list[PartView]) -> PartView | None:
         if xs.min() - 3 <= cx <= xs.max() + 3 and ys.min() - 3 <= cy <= ys.max() + 3:
             return hd
     return None
+
+
+def _protrusion_offset(part: PartView, h_axis: np.ndarray, depth: tuple[float, float] = (0.015, 0.12),
+                       min_points: int = 10, max_spread: float = 0.25) -> float | None:
+    """Where a handle moulded into the front sits, as a signed fraction of the front's
+    width along ``h_axis``: the part's points standing 1.5 to 12 cm out of its plane,
+    when they are enough and form one narrow cluster; None otherwise."""
+    if part.points is None or len(part.points) < 3 * min_points:
+        return None
+    rel = part.points - part.centroid
+    out = rel @ part.normal
+    out = out - np.median(out)  # the front's plane: most of its points lie on it
+    knob = rel[(out > depth[0]) & (out < depth[1])] @ h_axis
+    w = max(part.extent_2d[0], 1e-6)
+    if len(knob) < min_points or float(np.ptp(knob)) > max_spread * w:
+        return None
+    return float(np.mean(knob)) / w
 
 
 def _hinge(part: PartView, toward: np.ndarray, opening: np.ndarray) -> tuple[int, int] | None:
