@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
+import cv2
 import numpy as np
 
 from physgraph_core.interfaces import PluginConfig, Reasoner
@@ -27,6 +28,7 @@ class RulesReasonerConfig(PluginConfig):
     level_cos: float = 0.8  # |normal . up| above this: a level patch (top, shelf)
     handle_thickness: float = 0.05  # m: patches thinner than this are handles
     handle_max_length: float = 0.4  # m
+    handle_max_size: float = 0.1  # m: smaller patches are handles whatever their shape
     side_offset: float = 0.2  # handle offset (fraction of width) that marks a door
     contact: float = 0.05  # m: gap under which two boxes touch
     drawer_height_share: float = 0.4  # a drawer front is lower than this share of its object
@@ -35,6 +37,7 @@ class RulesReasonerConfig(PluginConfig):
     knob_max_elongation: float = 2.0  # longest / shortest side of a knob patch
     cap_max_size: float = 0.07  # m: a patch this small at a capped object's top is its cap
     top_band: float = 0.15  # share of the object's height counted as its top
+    worktop_band: float = 0.25  # the largest level patch in this top share is the top
 
 
 def load_knowledge_base() -> dict[str, Any]:
@@ -92,6 +95,8 @@ class RulesReasoner(Reasoner):
         dims = np.log(np.maximum([horiz[0], horiz[1], height], 0.01))
         best, best_cost = "object", np.inf
         for name, cat in self.kb["categories"].items():
+            if cat.get("named_only"):
+                continue
             proto = np.log(np.asarray(cat["dims"]))
             cost = float(np.abs(dims - proto).sum()) + 2.0 * abs(fill - cat["fill"])
             if cost < best_cost:
@@ -113,7 +118,9 @@ class RulesReasoner(Reasoner):
             label = labels[part.index]
             answer = PartAnswer(part.index, label, "fixed")
             if label == "front":
-                kind = "slide" if part.index in sliding else cat.get("fronts", "auto")
+                kind = cat.get("fronts", "auto")
+                if part.index in sliding and kind != "drawer":
+                    kind = "slide"
                 answer = self._front(view, part, handles, kind)
             elif label == "knob":
                 answer = PartAnswer(part.index, "knob", "revolute")
@@ -146,6 +153,11 @@ class RulesReasoner(Reasoner):
         lo, hi = min(lo, hi), max(lo, hi)  # up may point along a negative axis
         lid_index = _lid_candidate(view, up, hi - c.top_band * max(hi - lo, 1e-6)) \
             if top_part == "lid" else None
+        # the largest level patch high on the object is its top, not an open drawer's
+        # floor, even below a higher backsplash or sink
+        high = [p for p in view.parts if abs(p.normal @ up) > c.level_cos
+                and float(p.centroid @ up) > hi - c.worktop_band * max(hi - lo, 1e-6)]
+        worktop = max(high, key=lambda p: p.area_px).index if high else None
         for p in view.parts:
             w, h = p.extent_2d
             level = abs(p.normal @ up) > c.level_cos
@@ -161,10 +173,10 @@ class RulesReasoner(Reasoner):
             elif cat.get("knobs") and p.index != biggest and max(w, h) < c.knob_max_size \
                     and max(w, h) < c.knob_max_elongation * max(min(w, h), 1e-6) and not level:
                 labels[p.index] = "knob"
-            elif min(w, h) < c.handle_thickness and max(w, h) < c.handle_max_length \
-                    and p.index != biggest:
+            elif (min(w, h) < c.handle_thickness or max(w, h) < c.handle_max_size) \
+                    and max(w, h) < c.handle_max_length and p.index != biggest:
                 labels[p.index] = "handle"
-            elif level and cat.get("drawers") and _below_top(p, up, hi) \
+            elif level and cat.get("drawers") and p.index != worktop and _below_top(p, up, hi) \
                     and _edge_along(p, facing) is not None:
                 labels[p.index] = "open_drawer"  # an open drawer's floor, below the top
             elif level:
@@ -188,6 +200,8 @@ class RulesReasoner(Reasoner):
         horizontal edge."""
         h_axis, v_axis = in_plane_axes(part.normal, view.up, view.frame.pose)
         w, h = part.extent_2d
+        if kind == "drawer":  # a chest of drawers: every front slides out
+            return PartAnswer(part.index, "drawer", "prismatic")
         if kind == "slide":
             return PartAnswer(part.index, "door", "prismatic", slide_edge=_edge_along(part, h_axis))
         up = view.up / np.linalg.norm(view.up)
@@ -208,7 +222,9 @@ class RulesReasoner(Reasoner):
                               hinge=_hinge(part, hinge_side * h_axis, part.normal))
         object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
         short = h < self.cfg.drawer_height_share * object_height  # drawers are short fronts
-        if short and (w >= 1.2 * h or offset is not None):
+        # a front cut off by the image border or by something in front of it shows
+        # less than its width: its shape says nothing
+        if short and (w >= 1.2 * h or offset is not None or _cut_off(part, view)):
             return PartAnswer(part.index, "drawer", "prismatic")
         # a tall front with no telling handle: hinge on the side nearer the object's edge
         rel = (part.centroid - view.object_aabb.center) @ h_axis
@@ -295,6 +311,31 @@ def _protrusion_offset(part: PartView, h_axis: np.ndarray, depth: tuple[float, f
     if len(knob) < min_points or float(np.ptp(knob)) > max_spread * w:
         return None
     return float(np.mean(knob)) / w
+
+
+def _cut_off(part: PartView, view: ReasoningView, ring_px: int = 3, near_m: float = 0.05,
+             min_share: float = 0.1) -> bool:
+    """Whether the part is seen only in part: at least ``min_share`` of the pixels just
+    outside its mask are off the image or belong to a nearer surface that is not the
+    object (an occluder)."""
+    mask = part.mask.astype(np.uint8)
+    H, W = mask.shape
+    padded = cv2.copyMakeBorder(mask, ring_px, ring_px, ring_px, ring_px, cv2.BORDER_CONSTANT, value=0)
+    kernel = np.ones((2 * ring_px + 1, 2 * ring_px + 1), np.uint8)
+    ring = (cv2.dilate(padded, kernel) > 0) & (padded == 0)
+    inside = np.zeros_like(ring)
+    inside[ring_px:ring_px + H, ring_px:ring_px + W] = True
+    n_ring = int(ring.sum())
+    if n_ring == 0:
+        return False
+    off_image = int((ring & ~inside).sum())
+    ys, xs = np.nonzero(ring & inside)
+    ys, xs = ys - ring_px, xs - ring_px
+    depth = view.frame.depth
+    part_depth = float(np.median(depth[part.mask & (depth > 0)])) if (part.mask & (depth > 0)).any() else 0.0
+    d = depth[ys, xs]
+    occluded = int(np.sum((d > 0) & (d < part_depth - near_m) & ~view.object_mask[ys, xs]))
+    return (off_image + occluded) >= min_share * n_ring
 
 
 def _hinge(part: PartView, toward: np.ndarray, opening: np.ndarray) -> tuple[int, int] | None:
