@@ -274,6 +274,8 @@ class PartView:
     mean_color: np.ndarray  # (3,) in [0, 1]
     area_px: int
     points: np.ndarray | None = None  # (N, 3) world points of the part (every 2nd pixel)
+    plane_share: float = 1.0  # share of its points on its main plane (an open drawer's
+    #                            floor comes with its walls; a shelf board is flat)
 
 
 @dataclass
@@ -288,6 +290,11 @@ class ReasoningView:
     object_aabb: AABB
     up: np.ndarray  # world up direction
     annotated_image: np.ndarray | None = None  # key frame with candidates drawn and numbered
+    # the object's own axes (3, 3; columns: two level directions and up) and its size
+    # along them (3,), from all its key frames; None where its faces give no axes (a
+    # round object). An AABB of a turned object is larger than the object.
+    object_axes: np.ndarray | None = None
+    object_extent: np.ndarray | None = None
 
 
 @dataclass
@@ -301,8 +308,10 @@ class PartAnswer:
     slide_edge: int | None = None  # index into edge_directions for sliding parts
     materials: list[tuple[Material, float]] = field(default_factory=list)
     # a revolute part with no hinge (knob, cap) turns about its supporting plane's normal:
-    # the part's own normal ("normal": a knob on a panel) or the world up ("up": a cap)
-    spin_axis: Literal["normal", "up"] = "normal"
+    # the part's own normal ("normal": a knob on a panel) or the world up ("up": a cap);
+    # "unseen": a hinged part whose hinge edge this view does not show (it votes for the
+    # motion, but no joint is lifted from this view)
+    spin_axis: Literal["normal", "up", "unseen"] = "normal"
     limits: tuple[float, float] | None = None  # joint range (rad or m); None: a default
 
 

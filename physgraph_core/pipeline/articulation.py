@@ -42,7 +42,14 @@ class PartTrack:
 
     @property
     def size(self) -> float:
-        return float(max(max(o.view.extent_2d) for o in self.observations))
+        """The largest observation's ``patch_size``."""
+        return max(patch_size(o.view) for o in self.observations)
+
+
+def patch_size(view: PartView) -> float:
+    """Square root of the part's area in its plane (m): a long thin handle is small
+    beside its door, as a knob is beside its panel."""
+    return float(np.sqrt(max(view.extent_2d[0] * view.extent_2d[1], 1e-12)))
 
 
 def _unit(v: np.ndarray) -> np.ndarray | None:
@@ -60,6 +67,8 @@ def lift_joint(view: PartView, answer: PartAnswer, aabb: AABB,
     up_unit = None if up is None else np.asarray(up, np.float64) / np.linalg.norm(up)
     if answer.motion == "revolute":
         limits = answer.limits or DEFAULT_REVOLUTE_LIMITS
+        if answer.hinge is None and answer.spin_axis == "unseen":
+            return None
         if answer.hinge is None:  # knob or cap: axis normal to the supporting plane
             axis = view.normal.copy() if support_normal is None else support_normal.copy()
             if answer.spin_axis == "up" and up_unit is not None:
@@ -117,13 +126,15 @@ def snap_axis(axis: np.ndarray, up: np.ndarray, max_deg: float = 20.0,
 
 
 def object_frame(views: list[PartView], up: np.ndarray, max_tilt_deg: float = 15.0,
-                 min_agreement: float = 0.6) -> np.ndarray | None:
+                 window_deg: float = 7.5, min_support: float = 0.4) -> np.ndarray | None:
     """The object's own axes (3x3, columns: two level directions and ``up``), or None.
 
-    Box-shaped objects show upright faces whose normals are 90 degrees apart: the
-    circular mean of four times their heading (weighted by face area) gives the
-    object's heading modulo 90 degrees. None when too few upright faces are seen or
-    they do not agree (a round object; ``min_agreement`` is the mean resultant length).
+    Box-shaped objects show upright faces whose normals are 90 degrees apart, so the
+    headings of its upright patches agree modulo 90 degrees. The heading kept is the
+    one most face area agrees with (within ``window_deg``; a door open at 45 degrees
+    does not pull it), refined by the circular mean of four times the agreeing headings.
+    None when that agreeing area is under ``min_support`` of all upright area (a round
+    object) or no upright patch is seen.
     """
     up = np.asarray(up, np.float64) / np.linalg.norm(up)
     ref = np.cross(up, [1.0, 0.0, 0.0])
@@ -131,19 +142,33 @@ def object_frame(views: list[PartView], up: np.ndarray, max_tilt_deg: float = 15
         ref = np.cross(up, [0.0, 1.0, 0.0])
     ref = ref / np.linalg.norm(ref)
     ref2 = np.cross(up, ref)
-    total, weight = 0j, 0.0
-    for v in views:
-        n = v.normal
-        if abs(float(n @ up)) > np.sin(np.radians(max_tilt_deg)):
-            continue
-        w = float(v.extent_2d[0] * v.extent_2d[1])
-        total += w * np.exp(4j * np.arctan2(float(n @ ref2), float(n @ ref)))
-        weight += w
-    if weight <= 0.0 or abs(total) < min_agreement * weight:
+    upright = [v for v in views if abs(float(v.normal @ up)) <= np.sin(np.radians(max_tilt_deg))]
+    if not upright:
         return None
-    heading = np.angle(total) / 4.0
+    quad = np.array([4.0 * np.arctan2(float(v.normal @ ref2), float(v.normal @ ref)) for v in upright])
+    w = np.array([float(v.extent_2d[0] * v.extent_2d[1]) for v in upright])
+    if w.sum() <= 0.0:
+        return None
+    # angular distances between headings, modulo 90 degrees (x4: modulo 360)
+    gap = np.abs(np.angle(np.exp(1j * (quad[:, None] - quad[None, :]))))
+    near = gap <= np.radians(4.0 * window_deg)
+    support = near.astype(np.float64) @ w
+    best = int(np.argmax(support))
+    if support[best] < min_support * w.sum():
+        return None
+    agree = near[best]
+    heading = float(np.angle(np.sum(w[agree] * np.exp(1j * quad[agree])))) / 4.0
     a = np.cos(heading) * ref + np.sin(heading) * ref2
     return np.stack([a, np.cross(up, a), up], axis=1)
+
+
+def object_extent(points: np.ndarray | None, axes: np.ndarray | None) -> np.ndarray | None:
+    """The object's size (3,) along its own ``axes``: 2nd to 98th percentile of its map
+    points (a few stray Gaussians do not stretch it); None without axes or points."""
+    if axes is None or points is None or len(points) < 10:
+        return None
+    t = np.asarray(points, np.float64) @ axes
+    return np.percentile(t, 98, axis=0) - np.percentile(t, 2, axis=0)
 
 
 def support_normal(view_parts: list[PartView], part: PartView,
@@ -237,7 +262,7 @@ def group_parts(observations: list[PartObservation], radius: float = 0.03,
             if t_body:
                 best = k
                 break
-            size = max(max(obs.view.extent_2d), 1e-6)
+            size = patch_size(obs.view)
             if max(size, t.size) > max_size_ratio * min(size, t.size):
                 continue
             ov = overlap_fraction(obs.points, trees[k], radius)

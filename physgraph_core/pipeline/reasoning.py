@@ -21,6 +21,7 @@ from .articulation import (
     group_parts,
     lift_joint,
     majority_label,
+    object_extent,
     object_frame,
     support_normal,
 )
@@ -55,19 +56,25 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
     for kf in keyframes:
         frame = frame_of(kf.frame_index)
         part_masks = segmenter.segment(frame, kf.mask)
-        view = reasoning_view(object_id, obj.label, frame, kf.mask, part_masks, obj.aabb, up)
+        views.append((frame, reasoning_view(object_id, obj.label, frame, kf.mask, part_masks,
+                                            obj.aabb, up)))
+    # the object's own axes from the faces of every key frame, before any is reasoned on
+    axes = object_frame([pv for _, view in views for pv in view.parts], up)
+    extent = object_extent(obj.gaussians.means if obj.gaussians is not None else None, axes)
+    answers = []
+    for frame, view in views:
+        view.object_axes, view.object_extent = axes, extent
         answer = reasoner.reason(view)
         if log is not None and "fallback" in answer.provenance:
-            log.append({"object": object_id, "keyframe": kf.frame_index,
+            log.append({"object": object_id, "keyframe": frame.index,
                         **{k: v for k, v in answer.provenance.items()
                            if isinstance(v, (str, int, float, bool)) or v is None}})
         labels[answer.object_label] += 1
         if answer.wall_thickness_m is not None:
             walls.append(float(answer.wall_thickness_m))
             closed.append(answer.closed_shell)
-        views.append((frame, view, answer))
-    axes = object_frame([pv for _, view, _ in views for pv in view.parts], up)
-    for _, view, answer in views:
+        answers.append(answer)
+    for (_, view), answer in zip(views, answers):
         by_index = {a.part_index: a for a in answer.parts}
         for pv in view.parts:
             ans = by_index.get(pv.index)
@@ -92,7 +99,7 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
         keyframes=[k.frame_index for k in keyframes],
     )
     wall = float(np.median(walls)) if walls and len(walls) * 2 >= len(views) else None
-    _assign_mass(node, tracks, [(f, v) for f, v, _ in views], mass, wall, sum(closed) * 2 > len(closed))
+    _assign_mass(node, tracks, views, mass, wall, sum(closed) * 2 > len(closed))
     return node
 
 

@@ -68,8 +68,8 @@ def part_view(frame: Frame, mask: np.ndarray, index: int, up: np.ndarray,
     # the part's main face: a mask showing a drawer's front and side tilts a
     # least-squares plane between them; depth noise grows with distance squared
     dist = float(np.linalg.norm(centroid - cam_center))
-    normal, _, _ = dominant_plane(pts[:: max(1, len(pts) // 2000)],
-                                  threshold=max(0.01, 0.003 * dist ** 2))
+    normal, _, on_plane = dominant_plane(pts[:: max(1, len(pts) // 2000)],
+                                         threshold=max(0.01, 0.003 * dist ** 2))
     if normal @ (cam_center - centroid) < 0:
         normal = -normal
     h, v = in_plane_axes(normal, up, frame.pose)
@@ -83,7 +83,7 @@ def part_view(frame: Frame, mask: np.ndarray, index: int, up: np.ndarray,
     edges = np.where(norms > 1e-9, edges / np.maximum(norms, 1e-9), np.nan)
     colour = frame.rgb[mask].mean(axis=0) / 255.0
     return PartView(index, mask, verts2d, verts3d, edges, centroid, normal, (width, height),
-                    colour, int(mask.sum()), pts)
+                    colour, int(mask.sum()), pts, float(np.mean(on_plane)))
 
 
 def annotate(frame: Frame, parts: list[PartView]) -> np.ndarray:

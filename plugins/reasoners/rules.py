@@ -17,6 +17,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from physgraph_core.interfaces import PluginConfig, Reasoner
 from physgraph_core.pipeline.visual_prompt import in_plane_axes
@@ -33,10 +34,12 @@ class RulesReasonerConfig(PluginConfig):
     contact: float = 0.05  # m: gap under which two boxes touch
     drawer_height_share: float = 0.4  # a drawer front is lower than this share of its object
     max_front_share: float = 0.75  # a front covers less than this of its object face
+    full_cover: float = 0.85  # a patch spanning this share of its face both ways is a side
     knob_max_size: float = 0.09  # m: on a category with knobs, smaller round patches are knobs
     knob_max_elongation: float = 2.0  # longest / shortest side of a knob patch
     cap_max_size: float = 0.07  # m: a patch this small at a capped object's top is its cap
     top_band: float = 0.15  # share of the object's height counted as its top
+    drawer_max_plane_share: float = 0.85  # an open drawer's floor comes with its walls
     worktop_band: float = 0.25  # the largest level patch in this top share is the top
 
 
@@ -127,7 +130,7 @@ class RulesReasoner(Reasoner):
             elif label == "cap":
                 answer = PartAnswer(part.index, "cap", "revolute", spin_axis="up")
             elif label == "lid":
-                answer = PartAnswer(part.index, "lid", "revolute", hinge=_lid_hinge(view, part))
+                answer = _door(part.index, _lid_hinge(view, part, handles), "lid")
             elif label == "open_drawer":  # seen from above: slides along the front's normal
                 answer = PartAnswer(part.index, "drawer", "prismatic",
                                     slide_edge=_edge_along(part, facing))
@@ -177,12 +180,13 @@ class RulesReasoner(Reasoner):
                     and max(w, h) < c.handle_max_length and p.index != biggest:
                 labels[p.index] = "handle"
             elif level and cat.get("drawers") and p.index != worktop and _below_top(p, up, hi) \
+                    and p.plane_share < c.drawer_max_plane_share \
                     and _edge_along(p, facing) is not None:
                 labels[p.index] = "open_drawer"  # an open drawer's floor, below the top
             elif level:
                 labels[p.index] = "top"
             elif articulated and cat.get("fronts") != "none" and _is_panel(p) \
-                    and _face_share(p, view) < cat.get("front_share", self.cfg.max_front_share):
+                    and self._is_front(p, view, cat):
                 labels[p.index] = "front"
             else:
                 labels[p.index] = "body"
@@ -192,6 +196,13 @@ class RulesReasoner(Reasoner):
                 if labels[p.index] == "body" and p.index != biggest and p.extent_2d[1] > 2.5 * p.extent_2d[0]:
                     labels[p.index] = "leg"
         return labels
+
+    def _is_front(self, p: PartView, view: ReasoningView, cat: dict[str, Any]) -> bool:
+        """A front covers less than ``front_share`` of its face and does not span the
+        face in both directions (an appliance's side panel does)."""
+        share, cover_w, cover_h = _face_cover(p, view)
+        return share < cat.get("front_share", self.cfg.max_front_share) \
+            and min(cover_w, cover_h) < self.cfg.full_cover
 
     def _front(self, view: ReasoningView, part: PartView, handles: list[PartView],
                kind: str = "auto") -> PartAnswer:
@@ -209,7 +220,7 @@ class RulesReasoner(Reasoner):
             down = -(up - (up @ part.normal) * part.normal)
             if np.linalg.norm(down) < 0.3:  # open flat: the hinge is the edge at the body
                 down = -_front_normal(view, up)
-            return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, down, part.normal))
+            return _door(part.index, _hinge(part, down, part.normal))
         handle = _handle_on(part, handles)
         offset: float | None = None
         if handle is not None:
@@ -218,8 +229,7 @@ class RulesReasoner(Reasoner):
             offset = _protrusion_offset(part, h_axis)
         if offset is not None and abs(offset) > self.cfg.side_offset:
             hinge_side = -np.sign(offset)  # hinge on the edge away from the handle
-            return PartAnswer(part.index, "door", "revolute",
-                              hinge=_hinge(part, hinge_side * h_axis, part.normal))
+            return _door(part.index, _hinge(part, hinge_side * h_axis, part.normal))
         object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
         short = h < self.cfg.drawer_height_share * object_height  # drawers are short fronts
         # a front cut off by the image border or by something in front of it shows
@@ -229,7 +239,7 @@ class RulesReasoner(Reasoner):
         # a tall front with no telling handle: hinge on the side nearer the object's edge
         rel = (part.centroid - view.object_aabb.center) @ h_axis
         side = 1.0 if rel > 0 else -1.0
-        return PartAnswer(part.index, "door", "revolute", hinge=_hinge(part, side * h_axis, part.normal))
+        return _door(part.index, _hinge(part, side * h_axis, part.normal))
 
     def _materials(self, cat: dict[str, Any], label: str) -> list[tuple[Material, float]]:
         table = cat.get("materials", {})
@@ -272,15 +282,31 @@ def _is_panel(p: PartView) -> bool:
     return len(p.vertices_2d) <= 8
 
 
-def _face_share(p: PartView, view: ReasoningView) -> float:
-    """Part area over the area of the object's AABB face it looks out of.
+def _face_cover(p: PartView, view: ReasoningView) -> tuple[float, float, float]:
+    """(area share, width cover, height cover) of the part on the object's face it looks
+    out of, in the object's own axes when known (an AABB of a turned object is larger
+    than the object), else in its AABB.
 
-    A door or drawer front is a piece of a face; a patch as big as the whole face is the
-    object's side or back.
+    A door or drawer front is a piece of a face; a patch as big as the whole face, or
+    spanning it in both directions, is the object's side or back. A patch turned away
+    from every face (a door open part-way) covers none in either direction.
     """
-    ext = np.maximum(view.object_aabb.extent, 1e-3)
-    face = float(np.prod(ext) / (np.abs(p.normal) @ ext))
-    return p.extent_2d[0] * p.extent_2d[1] / face
+    if view.object_axes is not None and view.object_extent is not None:
+        axes, ext = view.object_axes, np.maximum(view.object_extent, 1e-3)
+    else:
+        axes, ext = np.eye(3), np.maximum(np.abs(view.object_aabb.extent), 1e-3)
+    cos = np.abs(axes.T @ p.normal)
+    k = int(np.argmax(cos))
+    others = [i for i in range(3) if i != k]
+    aligned = cos[k] > np.cos(np.radians(20.0))  # a door open part-way faces no face
+    h_axis, v_axis = in_plane_axes(p.normal, view.up / np.linalg.norm(view.up), view.frame.pose)
+    face_w = sum(float(ext[i] * abs(axes[:, i] @ h_axis)) for i in others)
+    face_h = sum(float(ext[i] * abs(axes[:, i] @ v_axis)) for i in others)
+    w, h = p.extent_2d
+    share = w * h / float(np.prod(ext[others]))
+    if not aligned:
+        return share, 0.0, 0.0
+    return share, w / max(face_w, 1e-3), h / max(face_h, 1e-3)
 
 
 def _handle_on(part: PartView, handles: list[PartView]) -> PartView | None:
@@ -294,6 +320,12 @@ def _handle_on(part: PartView, handles: list[PartView]) -> PartView | None:
         if xs.min() - 3 <= cx <= xs.max() + 3 and ys.min() - 3 <= cy <= ys.max() + 3:
             return hd
     return None
+
+
+def _door(index: int, hinge: tuple[int, int] | None, label: str = "door") -> PartAnswer:
+    """A hinged part; when its hinge edge is not in view it still turns (``unseen``)."""
+    return PartAnswer(index, label, "revolute", hinge=hinge,
+                      spin_axis="normal" if hinge is not None else "unseen")
 
 
 def _protrusion_offset(part: PartView, h_axis: np.ndarray, depth: tuple[float, float] = (0.015, 0.12),
@@ -426,15 +458,35 @@ def _lid_candidate(view: ReasoningView, up: np.ndarray, top_from: float) -> int 
     return best
 
 
-def _lid_hinge(view: ReasoningView, part: PartView) -> tuple[int, int] | None:
+def _handle_near(part: PartView, handles: list[PartView], reach: float = 0.03) -> PartView | None:
+    """The handle or latch closest to the part, on it or at its edge (within ``reach``
+    of its points), or None."""
+    if part.points is None or len(part.points) == 0 or not handles:
+        return None
+    tree = cKDTree(part.points)
+    best, best_d = None, reach
+    for hd in handles:
+        d = float(tree.query(hd.centroid)[0])
+        if d <= best_d:
+            best, best_d = hd, d
+    return best
+
+
+def _lid_hinge(view: ReasoningView, part: PartView, handles: list[PartView] = ()
+               ) -> tuple[int, int] | None:
     """A lid is hinged along its back edge. An open lid slopes up from it: the hinge is
-    its lowest edge. A closed one gives no sign: the edge farthest from the camera (a box
-    is opened from the side facing you). It opens upwards."""
+    its lowest edge. A closed one with a handle or latch on it is hinged on the edge
+    away from that; with none, the edge farthest from the camera (a box is opened from
+    the side facing you). It opens upwards."""
     up = view.up / np.linalg.norm(view.up)
     downhill = -(up - (up @ part.normal) * part.normal)
     if np.linalg.norm(downhill) > 0.3:  # tilted by more than ~17 degrees: open
         return _hinge(part, downhill, part.normal if part.normal @ up > 0 else -part.normal)
-    away = part.centroid - view.frame.pose[:3, 3]
+    handle = _handle_near(part, list(handles))
+    if handle is not None:
+        away = part.centroid - handle.centroid
+    else:
+        away = part.centroid - view.frame.pose[:3, 3]
     away = away - (away @ up) * up
     if np.linalg.norm(away) < 1e-6:
         away = view.frame.pose[:3, 1] - (view.frame.pose[:3, 1] @ up) * up  # looking down
