@@ -241,7 +241,8 @@ def overlap_fraction(points: np.ndarray, tree: cKDTree, radius: float) -> float:
 
 
 def group_parts(observations: list[PartObservation], radius: float = 0.03,
-                min_overlap: float = 0.3, max_size_ratio: float = 3.0) -> list[PartTrack]:
+                min_overlap: float = 0.3, max_size_ratio: float = 3.0,
+                max_turn_cos: float = 0.5) -> list[PartTrack]:
     """Match part observations across key frames by the overlap of their 3D points.
 
     Labels may differ between views (a door read as a drawer where its handle was hidden):
@@ -249,6 +250,9 @@ def group_parts(observations: list[PartObservation], radius: float = 0.03,
     object form one body part. A part several times smaller or larger than a track is
     not that part, however much it overlaps: a knob lies on its panel (every knob point
     is near the panel), and four knobs seen in three views would outvote the panel.
+    Neither is a patch facing another way (over 60 degrees) under another label: the
+    top and the front it meets at an edge. (One label may show two faces: a drawer
+    seen from the front and, open, from above.)
     """
     tracks: list[PartTrack] = []
     trees: list[cKDTree] = []
@@ -265,6 +269,10 @@ def group_parts(observations: list[PartObservation], radius: float = 0.03,
             size = patch_size(obs.view)
             if max(size, t.size) > max_size_ratio * min(size, t.size):
                 continue
+            first = t.observations[0]
+            if first.answer.label != obs.answer.label \
+                    and abs(float(first.view.normal @ obs.view.normal)) < max_turn_cos:
+                continue  # a door seen edge-on against the top it touches
             ov = overlap_fraction(obs.points, trees[k], radius)
             if ov > best_overlap:
                 best, best_overlap = k, ov

@@ -113,6 +113,7 @@ class RulesReasoner(Reasoner):
         labels = self._part_labels(view, cat)
         answers = []
         handles = [p for p in view.parts if labels[p.index] == "handle"]
+        knobs = [p for p in view.parts if labels[p.index] == "knob"]
         limits = cat.get("limits", {})
         up = view.up / np.linalg.norm(view.up)
         facing = _front_normal(view, up)
@@ -124,7 +125,7 @@ class RulesReasoner(Reasoner):
                 kind = cat.get("fronts", "auto")
                 if part.index in sliding and kind != "drawer":
                     kind = "slide"
-                answer = self._front(view, part, handles, kind)
+                answer = self._front(view, part, handles, kind, knobs)
             elif label == "knob":
                 answer = PartAnswer(part.index, "knob", "revolute")
             elif label == "cap":
@@ -205,17 +206,21 @@ class RulesReasoner(Reasoner):
             and min(cover_w, cover_h) < self.cfg.full_cover
 
     def _front(self, view: ReasoningView, part: PartView, handles: list[PartView],
-               kind: str = "auto") -> PartAnswer:
+               kind: str = "auto", knobs: list[PartView] = ()) -> PartAnswer:
         """Door or drawer, from where its handle is and its shape; a category whose fronts
         slide (``fronts: "slide"``) has sliding doors, moving along the front's
         horizontal edge."""
         h_axis, v_axis = in_plane_axes(part.normal, view.up, view.frame.pose)
         w, h = part.extent_2d
-        if kind == "drawer":  # a chest of drawers: every front slides out
-            return PartAnswer(part.index, "drawer", "prismatic")
+        up = view.up / np.linalg.norm(view.up)
+        object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
+        short = h < self.cfg.drawer_height_share * object_height  # drawers are short fronts
+        if kind == "drawer":  # a chest of drawers: every front slides out; a tall panel
+            #                   is its side
+            return PartAnswer(part.index, "drawer" if short else "body",
+                              "prismatic" if short else "fixed")
         if kind == "slide":
             return PartAnswer(part.index, "door", "prismatic", slide_edge=_edge_along(part, h_axis))
-        up = view.up / np.linalg.norm(view.up)
         if kind == "drop":  # an oven door: hinged along its bottom edge, opening down
             down = -(up - (up @ part.normal) * part.normal)
             if np.linalg.norm(down) < 0.3:  # open flat: the hinge is the edge at the body
@@ -230,15 +235,19 @@ class RulesReasoner(Reasoner):
         if offset is not None and abs(offset) > self.cfg.side_offset:
             hinge_side = -np.sign(offset)  # hinge on the edge away from the handle
             return _door(part.index, _hinge(part, hinge_side * h_axis, part.normal))
-        object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
-        short = h < self.cfg.drawer_height_share * object_height  # drawers are short fronts
         # a front cut off by the image border or by something in front of it shows
         # less than its width: its shape says nothing
         if short and (w >= 1.2 * h or offset is not None or _cut_off(part, view)):
             return PartAnswer(part.index, "drawer", "prismatic")
-        # a tall front with no telling handle: hinge on the side nearer the object's edge
-        rel = (part.centroid - view.object_aabb.center) @ h_axis
-        side = 1.0 if rel > 0 else -1.0
+        # a tall front with no telling handle: hinged away from the controls beside it
+        # (a microwave's knobs), else on the side nearer the object's edge
+        beside = [float((k.centroid - part.centroid) @ h_axis) / max(w, 1e-6) for k in knobs]
+        beside = [b for b in beside if abs(b) > 0.5]
+        if beside:
+            side = -float(np.sign(np.mean(beside)))
+        else:
+            rel = (part.centroid - view.object_aabb.center) @ h_axis
+            side = 1.0 if rel > 0 else -1.0
         return _door(part.index, _hinge(part, side * h_axis, part.normal))
 
     def _materials(self, cat: dict[str, Any], label: str) -> list[tuple[Material, float]]:
