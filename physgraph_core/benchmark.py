@@ -92,7 +92,8 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
         out["reasoning_ms_per_object"] = 1000.0 * builder.timings["reasoning_s"] / n_obj
         truth = load_ground_truth(scene_dir)
         points = graph_points(graph)
-        m = evaluate(graph, truth.graph, points, truth.points, top_k=(1, 3, 5))
+        m = evaluate(graph, truth.graph, points, truth.points, top_k=(1, 3, 5),
+                     gt_visibility=truth.visibility)
         out["objects_gt"] = m["objects"]["n_gt"]
         out["metrics"] = {k: m[k] for k in ("objects", "segmentation", "mass", "articulation",
                                             "scene_graph") if k in m}

@@ -18,7 +18,7 @@ from typing import Any
 from ..point_sets import PointSets
 from ..types import SceneGraph
 from .affordance import AffordanceQuery, affordance_metrics
-from .articulation import articulation_metrics
+from .articulation import PartVisibility, articulation_metrics
 from .files import GroundTruth, Prediction, load_ground_truth, load_prediction
 from .labels import LabelSimilarity, lexical_similarity, normalise_label
 from .mass import mass_metrics
@@ -34,19 +34,23 @@ def evaluate(pred: SceneGraph, gt: SceneGraph, pred_points: PointSets | None = N
              pred_affordances: Mapping[str, Sequence[str]] | None = None,
              gt_affordances: Sequence[AffordanceQuery] | None = None,
              top_k: Sequence[int] = DEFAULT_TOP_K, *, params: MetricParams = MetricParams(),
-             similarity: LabelSimilarity = lexical_similarity) -> dict[str, Any]:
+             similarity: LabelSimilarity = lexical_similarity,
+             gt_visibility: PartVisibility | None = None) -> dict[str, Any]:
     """Every metric section for one scene (see the module docstring for the sections).
 
     ``pred_affordances`` maps a query id to the answered part ids; a GT query without an
     answer fails. Raises ``ValueError`` when a GT query's parts have no points.
+    ``gt_visibility`` adds the articulation figures over the observable GT joints.
     """
     pairs = match_objects(pred.objects, gt.objects, params.object_iou_min)
     obj_pairs = [(pred.objects[m.pred], gt.objects[m.gt]) for m in pairs]
     part_pairs = {g.id: match_parts(p, g, pred_points, gt_points, params.part_match_max_m,
                                     params.part_overlap_radius_m, params.part_overlap_min)
                   for p, g in obj_pairs}
+    observable = None if gt_visibility is None else gt_visibility.observable(
+        params.observable_min_share, params.observable_min_frames)
     articulation, joints = articulation_metrics(pred.objects, gt.objects, obj_pairs,
-                                                params.joint_match_max_m)
+                                                params.joint_match_max_m, observable)
     out: dict[str, Any] = {"objects": object_metrics(pred.objects, gt.objects, pairs)}
     if pred_points is not None and gt_points is not None:
         out["segmentation"] = segmentation_metrics(
@@ -79,7 +83,8 @@ def evaluate_loaded(prediction: Prediction, truth: GroundTruth,
                     top_k: Sequence[int] = DEFAULT_TOP_K, **kwargs: Any) -> dict[str, Any]:
     """``evaluate`` on what the loaders read."""
     return evaluate(prediction.graph, truth.graph, prediction.points, truth.points,
-                    prediction.affordances, truth.affordances, top_k, **kwargs)
+                    prediction.affordances, truth.affordances, top_k,
+                    gt_visibility=truth.visibility, **kwargs)
 
 
 def evaluate_run(run_dir: Path | str, scene_dir: Path | str,
@@ -100,7 +105,8 @@ def evaluate_job(graph: SceneGraph, gt: SceneGraph, run_dir: Path,
 
 
 __all__ = [
-    "AffordanceQuery", "GroundTruth", "LabelSimilarity", "MetricParams", "Prediction",
+    "AffordanceQuery", "GroundTruth", "LabelSimilarity", "MetricParams", "PartVisibility",
+    "Prediction",
     "evaluate", "evaluate_job", "evaluate_loaded", "evaluate_run", "lexical_similarity",
     "load_ground_truth", "load_prediction", "normalise_label",
 ]

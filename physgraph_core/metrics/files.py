@@ -4,8 +4,10 @@ RUN_DIR: ``scene_graph.json``, optional ``geometry.npz`` (point sets) and option
 ``affordances.json`` ``{"answers": [{"query_id", "query", "part_ids"}]}``.
 SCENE_DIR: ``gt/scene_graph.json``, optional ``gt/points.npz`` and optional
 ``gt/affordances.json`` ``{"version": 1, "queries": [{"id", "query", "object_id",
-"part_ids", "action"}]}``. A bad or missing file raises ``InputError`` naming the file
-and the field; point-set ids must name nodes of the graph beside them.
+"part_ids", "action"}]}`` and optional ``gt/part_visibility.json`` ``{"version": 1,
+"image_px", "parts": {part_id: {"frames", "max_px"}}}``. A bad or missing file raises
+``InputError`` naming the file and the field; point-set ids must name nodes of the graph
+beside them.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from ..point_sets import PointSets, load_points
 from ..scene_io import load_graph
 from ..types import SceneGraph
 from .affordance import AffordanceQuery
+from .articulation import PartVisibility
 
 AFFORDANCE_VERSION = 1
 
@@ -31,6 +34,7 @@ class GroundTruth:
     graph: SceneGraph
     points: PointSets | None = None
     affordances: list[AffordanceQuery] | None = None
+    visibility: PartVisibility | None = None
 
 
 @dataclass
@@ -160,7 +164,32 @@ def load_ground_truth(scene_dir: Path | str, graph: SceneGraph | None = None) ->
               if (gt / "points.npz").is_file() else None)
     aff = gt / "affordances.json"
     queries = load_gt_affordances(aff, graph, points) if aff.is_file() else None
-    return GroundTruth(graph, points, queries)
+    vis = gt / "part_visibility.json"
+    visibility = load_part_visibility(vis) if vis.is_file() else None
+    return GroundTruth(graph, points, queries, visibility)
+
+
+def load_part_visibility(path: Path) -> PartVisibility:
+    """``gt/part_visibility.json``: how many frames show each part, and how large."""
+    d = _read_json(path)
+    if not isinstance(d, dict) or d.get("version") != 1:
+        raise InputError("expected a part-visibility file of version 1", path=path,
+                         field="version")
+    image_px = d.get("image_px")
+    if not isinstance(image_px, int) or image_px <= 0:
+        raise InputError("image_px must be a positive integer", path=path, field="image_px")
+    parts = d.get("parts")
+    if not isinstance(parts, dict):
+        raise InputError("parts must be an object of part id -> {frames, max_px}", path=path,
+                         field="parts")
+    out: dict[str, tuple[int, int]] = {}
+    for pid, v in parts.items():
+        if not (isinstance(v, dict) and isinstance(v.get("frames"), int)
+                and isinstance(v.get("max_px"), int)):
+            raise InputError("each part needs integer frames and max_px", path=path,
+                             field=f"parts/{pid}")
+        out[str(pid)] = (v["frames"], v["max_px"])
+    return PartVisibility(image_px, out)
 
 
 def load_prediction(run_dir: Path | str, graph: SceneGraph | None = None) -> Prediction:

@@ -32,7 +32,18 @@ def pooled_articulation(rows: list[dict[str, Any]]) -> dict[str, Any]:
         if n_gt else None,
         "hinge_min_distance_m": _weighted(rows, "hinge_min_distance_m", "n_revolute_pairs"),
         "orientation_error_deg": _weighted(rows, "orientation_error_deg", "n_matched"),
+        **_pooled_observable(rows),
     }
+
+
+def _pooled_observable(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Accuracy over the observable GT joints, when every scene has part visibility."""
+    if not rows or any("n_gt_observable" not in r for r in rows):
+        return {}
+    n = sum(r["n_gt_observable"] for r in rows)
+    correct = sum(r["n_type_correct_observable"] for r in rows)
+    return {"n_gt_observable": n, "n_type_correct_observable": correct,
+            "joint_type_accuracy_observable": correct / n if n else None}
 
 
 def pooled_recall(rows: list[dict[str, Any]]) -> dict[str, Any]:

@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from .affordance import AFFORDANCE_IOU_MIN
-from .articulation import JOINT_MATCH_M
+from .articulation import JOINT_MATCH_M, OBSERVABLE_MIN_FRAMES, OBSERVABLE_MIN_SHARE
 from .objects import OBJECT_IOU_MIN
 from .parts import PART_MATCH_M, PART_OVERLAP_MIN, PART_OVERLAP_RADIUS_M
 from .segmentation import IGNORED_CLASSES, SEG_MAX_DISTANCE_M
@@ -25,6 +25,8 @@ class MetricParams:
     segmentation_max_distance_m: float | None = SEG_MAX_DISTANCE_M
     voxel_size_m: float = DEFAULT_VOXEL_M
     affordance_iou_min: float = AFFORDANCE_IOU_MIN
+    observable_min_share: float = OBSERVABLE_MIN_SHARE
+    observable_min_frames: int = OBSERVABLE_MIN_FRAMES
 
 
 def describe(params: MetricParams, similarity_name: str) -> dict[str, Any]:
@@ -40,6 +42,9 @@ def describe(params: MetricParams, similarity_name: str) -> dict[str, Any]:
                   "centroid/origin distance, kept when <= part_match_max_m"),
         "joints": ("inside matched objects, Hungarian on axis line distance (both revolute) "
                    "or origin distance; a pair counts when cost < joint_match_max_m"),
+        "observable_joints": ("with gt/part_visibility.json: GT joints of parts shown in "
+                              ">= observable_min_frames frames, in one of them over "
+                              "observable_min_share of the image"),
         "segmentation": ("each GT point takes the label of its nearest predicted point; "
                          "farther than segmentation_max_distance_m or a non-GT label = "
                          f"unlabelled; ignored GT classes {sorted(IGNORED_CLASSES)}"),

@@ -4,7 +4,9 @@ Besides the frames, the folder gets the ground truth the metrics need: per-pixel
 and part ids (``gt/instances``, ``gt/parts``), the graph (``gt/scene_graph.json``: posed
 AABBs, masses, materials, world joints with their state, relations, part edges), the
 visible surface points of every object and part (``gt/points.npz``, see
-``physgraph_core.point_sets``) and affordance queries (``gt/affordances.json``).
+``physgraph_core.point_sets``), how much of each part the frames show
+(``gt/part_visibility.json``: frames and largest pixel count per part id) and affordance
+queries (``gt/affordances.json``).
 
 The folder is written into a temporary sibling and renamed into place at the end, so a
 crash or an interrupt never leaves a half-written scene that a later run would trust.
@@ -62,9 +64,15 @@ class VisiblePoints:
         self._keys: list[np.ndarray] = []
         self._pts: list[np.ndarray] = []
         self._pids: list[np.ndarray] = []
+        self.frames: dict[int, int] = {}  # part id -> frames showing it
+        self.max_px: dict[int, int] = {}  # part id -> its largest pixel count in a frame
 
     def add(self, depth: np.ndarray, part: np.ndarray, spec: SceneSpec, pose: np.ndarray
             ) -> None:
+        ids, counts = np.unique(part[part > 0], return_counts=True)
+        for pid, n in zip(ids.tolist(), counts.tolist()):
+            self.frames[pid] = self.frames.get(pid, 0) + 1
+            self.max_px[pid] = max(self.max_px.get(pid, 0), n)
         s = GT_PIXEL_STRIDE
         mask = part > 0
         pts = backproject(depth, spec.intrinsics, pose, mask=mask, stride=s)
@@ -140,6 +148,11 @@ def write_scene(scene_spec: SceneSpec, out_dir: str | Path, n_frames: int | None
         _render_all(tmp, spec, progress, visible)
         points = visible.point_sets()
         save_points(tmp / "gt" / "points.npz", points)
+        k = spec.intrinsics
+        _write_json(tmp / "gt" / "part_visibility.json", {
+            "version": 1, "image_px": k.width * k.height,
+            "parts": {str(pid): {"frames": visible.frames[pid], "max_px": visible.max_px[pid]}
+                      for pid in sorted(visible.frames)}})
         seen = {int(pid) for pid in points.parts}
         _write_json(tmp / "gt" / "affordances.json",
                     {"version": 1, "queries": affordance_queries(spec, seen)})

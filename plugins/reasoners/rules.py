@@ -117,7 +117,10 @@ class RulesReasoner(Reasoner):
         limits = cat.get("limits", {})
         up = view.up / np.linalg.norm(view.up)
         facing = _front_normal(view, up)
-        sliding = _sliding_pairs([p for p in view.parts if labels[p.index] == "front"], up)
+        object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
+        sliding = _sliding_pairs([p for p in view.parts if labels[p.index] == "front"
+                                  and p.extent_2d[1] >= self.cfg.drawer_height_share * object_height],
+                                 up)  # drawers are short; sliding doors are not
         for part in view.parts:
             label = labels[part.index]
             answer = PartAnswer(part.index, label, "fixed")
