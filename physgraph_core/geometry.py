@@ -219,29 +219,36 @@ def fit_plane(points: np.ndarray) -> tuple[np.ndarray, float, float]:
 
 
 def dominant_plane(points: np.ndarray, threshold: float = 0.01, iterations: int = 200,
-                   min_inliers: int = 10) -> tuple[np.ndarray, float, np.ndarray]:
-    """The plane most points lie on (RANSAC, Open3D's ``segment_plane``), refitted by
-    least squares on its inliers.
+                   min_inliers: int = 10, seed: int = 0) -> tuple[np.ndarray, float, np.ndarray]:
+    """The plane most points lie on (RANSAC), refitted by least squares on its inliers.
 
     A part's mask often shows more than one face (an open drawer's front and side, a
     door and its edge, a knob's panel around a corner); a least-squares plane through
     all of them tilts between the faces, while the largest face is the one that moves
     or carries the part. Returns ``(normal, d, inliers)`` with ``normal`` signed as in
     ``fit_plane`` and ``inliers`` a boolean mask over the finite rows of ``points``.
-    Seeded, so the same points give the same plane. Falls back to ``fit_plane`` over
-    all points when fewer than ``min_inliers`` are found.
-    """
-    import open3d as o3d
+    Falls back to ``fit_plane`` over all points when fewer than ``min_inliers`` are found.
 
+    The loop is here, not Open3D's ``segment_plane``: that one runs its trials on
+    several threads and, seeded or not, returned planes that differed in the fourth
+    decimal from run to run, so equal runs did not give equal scene graphs. These
+    ``iterations`` trials come from a generator seeded with ``seed``, all scored at once.
+    """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     inliers = np.ones(len(pts), dtype=bool)
     if len(pts) >= max(min_inliers, 3):
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-        o3d.utility.random.seed(0)
-        _, index = cloud.segment_plane(float(threshold), 3, int(iterations))
-        if len(index) >= min_inliers:
-            inliers = np.zeros(len(pts), dtype=bool)
-            inliers[np.asarray(index, dtype=np.int64)] = True
+        rng = np.random.default_rng(seed)
+        tri = pts[rng.integers(0, len(pts), size=(iterations, 3))]  # (T, 3, 3)
+        normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        length = np.linalg.norm(normals, axis=1)
+        ok = length > 1e-12  # degenerate (collinear or repeated) samples score nothing
+        normals = normals[ok] / length[ok, None]
+        if len(normals):
+            offsets = -np.einsum("ij,ij->i", normals, tri[ok, 0])
+            near = np.abs(pts @ normals.T + offsets) <= threshold  # (N, T)
+            best = int(np.argmax(near.sum(axis=0)))  # ties: the first trial
+            if near[:, best].sum() >= min_inliers:
+                inliers = near[:, best]
     normal, d, _ = fit_plane(pts[inliers])
     return normal, d, inliers

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
 import subprocess
 import sys
@@ -107,8 +108,11 @@ def test_joblib_launcher_gives_the_serial_results(serial_sweep: Path, small_scen
 def test_ray_launcher_on_a_local_cluster_gives_the_serial_results(
         serial_sweep: Path, small_scene: Path, tmp_path: Path) -> None:
     """The test starts a one-node Ray cluster, sweeps through hydra-ray-launcher onto it,
-    and stops it."""
-    env = {"RAY_ADDRESS": "", "RAY_USAGE_STATS_ENABLED": "0"}
+    and stops it. Ray 2.61 starts clusters with token authentication: the test's cluster
+    and its sweep share a token of their own (``RAY_AUTH_TOKEN``), so no ``~/.ray`` token
+    is needed or written."""
+    env = {"RAY_ADDRESS": "", "RAY_USAGE_STATS_ENABLED": "0",
+           "RAY_AUTH_TOKEN": secrets.token_hex(32)}
     start = subprocess.run([str(RAY), "start", "--head", "--num-cpus=2", "--port=0",
                             "--include-dashboard=false", "--disable-usage-stats"],
                            capture_output=True, text=True, timeout=120,
@@ -118,12 +122,13 @@ def test_ray_launcher_on_a_local_cluster_gives_the_serial_results(
         res = _run("run", "-m", "hydra/launcher=ray", "hydra.launcher.ray.init.address=auto",
                    "+hydra.launcher.ray.init.object_store_memory=null",
                    f"dataset.path={small_scene}", f"hydra.sweep.dir={tmp_path}", *SWEEP,
-                   env={"RAY_USAGE_STATS_ENABLED": "0"})
+                   env={"RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_TOKEN": env["RAY_AUTH_TOKEN"]})
         assert res.returncode == 0, res.stderr[-3000:]
         assert "Connecting to existing Ray cluster" in res.stderr + res.stdout
         assert _graphs(tmp_path) == _graphs(serial_sweep)
     finally:
-        subprocess.run([str(RAY), "stop", "--force"], capture_output=True, timeout=120)
+        subprocess.run([str(RAY), "stop", "--force"], capture_output=True, timeout=120,
+                       env={**os.environ, **env})
 
 
 def test_a_failed_run_is_recorded_and_the_others_finish(small_scene: Path,

@@ -259,7 +259,8 @@ def test_a_knob_on_its_panel_is_not_the_panel_but_a_half_seen_door_is_the_door()
         xs, zs = np.arange(lo[0], hi[0], step), np.arange(lo[1], hi[1], step)
         pts = np.array([[x, 0.0, z] for x in xs for z in zs])
         extent = (hi[0] - lo[0], hi[1] - lo[1])
-        return PartObservation(SimpleNamespace(extent_2d=extent, area_px=len(pts)),  # type: ignore[arg-type]
+        return PartObservation(SimpleNamespace(extent_2d=extent, area_px=len(pts),  # type: ignore[arg-type]
+                                               normal=np.array([0.0, -1.0, 0.0])),
                                PartAnswer(0, label, "fixed"), None, pts)
 
     panel = obs("front", (0.0, 0.0), (0.7, 0.6))

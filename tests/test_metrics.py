@@ -17,6 +17,7 @@ from physgraph_core.metrics import (
     AffordanceQuery,
     evaluate,
     evaluate_run,
+    PartVisibility,
     load_ground_truth,
     load_prediction,
 )
@@ -24,6 +25,7 @@ from physgraph_core.metrics.affordance import affordance_metrics
 from physgraph_core.metrics.labels import in_top_k, lexical_similarity, normalise_label
 from physgraph_core.metrics.mass import mass_errors, mass_metrics
 from physgraph_core.metrics.objects import match_objects
+from physgraph_core.metrics.pooled import pool_metrics
 from physgraph_core.metrics.segmentation import confusion_matrix, scores_from_confusion
 from physgraph_core.metrics.voxels import voxel_iou, voxel_iou_matrix
 from physgraph_core.point_sets import PointSets, save_points
@@ -241,6 +243,40 @@ def test_prismatic_has_orientation_error_only_and_unmatched_joints_count_wrong()
 def test_wrong_joint_type_is_matched_but_not_accurate() -> None:
     a = _art_scene([revolute((0, 0, 0), (0, 0, 1))], [prismatic((0.1, 0, 0), (0, 0, 1))])
     assert a["n_matched"] == 1 and a["joint_type_accuracy"] == 0.0
+
+
+def test_accuracy_over_observable_joints_leaves_out_parts_the_frames_never_showed() -> None:
+    # GT: g0 a door the frames show, g1 a knob seen twice at 100 px of 640 x 480, g2 a
+    # drawer never seen; pred: g0 right, a wrong type on g2
+    gt = SceneGraph([obj("1", "cabinet", parts=[
+        part("g0", "door", revolute((0, 0, 0), (0, 0, 1))),
+        part("g1", "knob", revolute((3, 0, 0), (0, 1, 0))),
+        part("g2", "drawer", prismatic((0, 3, 0), (0, 1, 0)))])])
+    pred = SceneGraph([obj("1", "cabinet", parts=[
+        part("p0", "door", revolute((0.02, 0, 0), (0, 0, 1))),
+        part("p2", "door", revolute((0, 3, 0), (0, 0, 1)))])])
+    vis = PartVisibility(640 * 480, {"g0": (40, 20000), "g1": (2, 100), "g2": (0, 0)})
+    assert vis.observable() == {"g0"}
+    assert vis.observable(min_share=0.0003, min_frames=2) == {"g0", "g1"}
+    a = evaluate(pred, gt, gt_visibility=vis)["articulation"]
+    assert a["joint_type_accuracy"] == pytest.approx(1 / 3)
+    assert (a["n_gt_observable"], a["n_type_correct_observable"]) == (1, 1)
+    assert a["joint_type_accuracy_observable"] == 1.0
+    assert "n_gt_observable" not in evaluate(pred, gt)["articulation"]
+    pooled = pool_metrics([{"articulation": a}, {"articulation": a}])["articulation"]
+    assert pooled["n_gt_observable"] == 2 and pooled["joint_type_accuracy_observable"] == 1.0
+
+
+def test_part_visibility_file_is_read_and_checked(tmp_path: Path) -> None:
+    run, scene = _write_dirs(tmp_path, {})
+    vis = scene / "gt" / "part_visibility.json"
+    vis.write_text(json.dumps({"version": 1, "image_px": 100,
+                               "parts": {"102": {"frames": 3, "max_px": 50}}}))
+    truth = load_ground_truth(scene)
+    assert truth.visibility is not None and truth.visibility.parts == {"102": (3, 50)}
+    vis.write_text(json.dumps({"version": 1, "image_px": 100, "parts": {"102": {"frames": "3"}}}))
+    with pytest.raises(InputError, match=r"part_visibility\.json.*parts/102"):
+        load_ground_truth(scene)
 
 
 # --- scene graph --------------------------------------------------------------------------

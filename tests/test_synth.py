@@ -78,6 +78,21 @@ def _backproject(root: Path, index: int) -> tuple[np.ndarray, np.ndarray, np.nda
     return cam @ pose[:3, :3].T + pose[:3, 3], inst[v, u], part[v, u]
 
 
+def test_part_visibility_counts_the_part_id_images(small_scene: Path) -> None:
+    vis = json.loads((small_scene / "gt" / "part_visibility.json").read_text())
+    assert vis["version"] == 1 and vis["image_px"] == 160 * 120
+    frames: dict[str, int] = {}
+    most: dict[str, int] = {}
+    for i in range(3):
+        part = cv2.imread(str(small_scene / "gt" / "parts" / f"{i:06d}.png"), cv2.IMREAD_UNCHANGED)
+        ids, counts = np.unique(part[part > 0], return_counts=True)
+        for pid, n in zip(ids.tolist(), counts.tolist()):
+            frames[str(pid)] = frames.get(str(pid), 0) + 1
+            most[str(pid)] = max(most.get(str(pid), 0), n)
+    assert vis["parts"] == {k: {"frames": frames[k], "max_px": most[k]} for k in frames}
+    assert len(frames) > 2
+
+
 def test_depth_backprojects_into_gt_boxes(small_scene: Path) -> None:
     gt = _load_gt(small_scene)
     boxes = {int(o["id"]): AABB(np.array(o["aabb"]["min"]), np.array(o["aabb"]["max"]))
