@@ -1,0 +1,139 @@
+"""Iterate on physical reasoning without re-running perception.
+
+Perception of the full suite takes minutes per scene; reasoning on its 135 objects takes
+about 25 s. ``perceive`` maps each scene once (oracle detector by default) and pickles
+its tracked objects; ``reason`` reruns part segmentation, the reasoner and the joint
+aggregation on them, scores the suite's articulation and mass as ``physgraph bench``
+pools them (its figures equal the bench's on the same code), and lists every GT joint
+that is missed, of the wrong type or more than 10 degrees off.
+
+    python scripts/reasoning_dev.py perceive DATA/full CACHE
+    python scripts/reasoning_dev.py reason DATA/full CACHE --part-segmenter oracle --out r.json
+
+The cache holds pickled pipeline objects: rebuild it after a change to perception.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pickle
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from physgraph_core.benchmark import _components
+from physgraph_core.metrics.articulation import articulation_metrics, match_joints
+from physgraph_core.metrics.files import load_ground_truth
+from physgraph_core.metrics.mass import mass_metrics
+from physgraph_core.metrics.objects import OBJECT_IOU_MIN, match_objects
+from physgraph_core.metrics.pooled import pooled_articulation
+from physgraph_core.pipeline.articulation import axis_angle
+from physgraph_core.pipeline.params import PipelineParams
+from physgraph_core.pipeline.reasoning import reason_object
+from physgraph_core.pipeline.run import SceneGraphBuilder
+from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
+
+
+def _scenes(suite: Path) -> list[Path]:
+    return [d for d in sorted(suite.iterdir())
+            if not d.name.startswith(".") and (d / "gt" / "scene_graph.json").is_file()]
+
+
+def perceive(suite: Path, cache: Path, detector: str) -> None:
+    cache.mkdir(parents=True, exist_ok=True)
+    for d in _scenes(suite):
+        out = cache / f"{d.name}.pkl"
+        if out.exists():
+            continue
+        t0 = time.perf_counter()
+        src = SceneFolderSource(SceneFolderConfig(path=str(d)))
+        comps = _components(detector)
+        src.load_gt_ids = comps.need_ground_truth_ids()
+        builder = SceneGraphBuilder(comps, up=src.up, frame_lookup=src.frame)
+        for i in range(len(src)):
+            builder.add_frame(src.frame(i))
+        tracked = builder.perception.objects()
+        tmp = out.with_suffix(".tmp")
+        tmp.write_bytes(pickle.dumps(tracked))
+        tmp.replace(out)
+        print(f"{d.name}: {len(tracked)} objects, {time.perf_counter() - t0:.0f} s", flush=True)
+
+
+def _joint_records(scene: str, pairs: list[tuple[Any, Any]]) -> list[dict[str, Any]]:
+    """One record per GT joint of a matched object: matched part, types, angle, cost."""
+    out = []
+    for po, go in pairs:
+        matches = {m.gt: m for m in match_joints(po, go)}
+        parts = {p.id: p for p in po.parts}
+        for g in go.parts:
+            if g.joint is None:
+                continue
+            r: dict[str, Any] = {"scene": scene, "object": go.label, "gt": g.id,
+                                 "gt_label": g.label, "gt_type": g.joint.type}
+            m = matches.get(g.id)
+            if m is not None:
+                p = parts[m.pred]
+                a = np.asarray(p.joint.axis, float) / np.linalg.norm(p.joint.axis)
+                b = np.asarray(g.joint.axis, float) / np.linalg.norm(g.joint.axis)
+                r.update(pred=p.id, pred_label=p.label, pred_type=p.joint.type,
+                         cost_m=m.cost_m, oe_deg=float(np.degrees(axis_angle(a, b))))
+            out.append(r)
+    return out
+
+
+def reason(suite: Path, cache: Path, part_segmenter: str, detector: str) -> dict[str, Any]:
+    comps = _components(detector, part_segmenter)
+    mass = PipelineParams().mass
+    rows, records, pairs_all = [], [], []
+    t0 = time.perf_counter()
+    for pk in sorted(cache.glob("*.pkl")):
+        d = suite / pk.stem
+        src = SceneFolderSource(SceneFolderConfig(path=str(d)))
+        src.load_gt_ids = comps.need_ground_truth_ids()
+        tracked = pickle.loads(pk.read_bytes())
+        objs = [reason_object(o, src.frame, comps.part_segmenter, comps.reasoner, src.up, mass)
+                for o in tracked]
+        truth = load_ground_truth(d)
+        gt = truth.graph
+        pairs = [(objs[m.pred], gt.objects[m.gt])
+                 for m in match_objects(objs, gt.objects, OBJECT_IOU_MIN)]
+        seen = truth.visibility.observable() if truth.visibility is not None else None
+        art, _ = articulation_metrics(objs, gt.objects, pairs, observable=seen)
+        rows.append(art)
+        records += _joint_records(d.name, pairs)
+        pairs_all += pairs
+    return {"articulation": pooled_articulation(rows), "mass": mass_metrics(pairs_all),
+            "reasoning_s": round(time.perf_counter() - t0, 1), "joints": records}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("mode", choices=("perceive", "reason"))
+    ap.add_argument("suite", type=Path, help="a suite folder of scene folders (DATA/full)")
+    ap.add_argument("cache", type=Path, help="folder of pickled perception, one per scene")
+    ap.add_argument("--detector", default="oracle")
+    ap.add_argument("--part-segmenter", default="oracle")
+    ap.add_argument("--out", type=Path, help="write the figures and joint records here")
+    args = ap.parse_args()
+    if args.mode == "perceive":
+        perceive(args.suite, args.cache, args.detector)
+        return
+    result = reason(args.suite, args.cache, args.part_segmenter, args.detector)
+    a, m = result["articulation"], result["mass"]
+    print(json.dumps({**a, "alde": m["alde"], "mnre": m["mnre"],
+                      "reasoning_s": result["reasoning_s"]}))
+    for r in result["joints"]:
+        if "pred" not in r or r["pred_type"] != r["gt_type"] or r["oe_deg"] > 10.0:
+            what = ("missed" if "pred" not in r else
+                    f"-> {r['pred']} {r['pred_label']} {r['pred_type']} "
+                    f"{r['oe_deg']:.0f} deg, {r['cost_m']:.2f} m")
+            print(f"  {r['scene']} {r['object']} {r['gt']} {r['gt_label']} {r['gt_type']} {what}")
+    if args.out is not None:
+        args.out.write_text(json.dumps(result, indent=1), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
