@@ -81,7 +81,8 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
             if ans is None:
                 continue
             pts = pv.points if pv.points is not None else np.zeros((0, 3))
-            support = support_normal(view.parts, pv) if ans.hinge is None else None
+            spins = ans.motion == "revolute" and ans.hinge is None and ans.spin_axis == "normal"
+            support = support_normal(view.parts, pv) if spins else None  # knobs only
             joint = lift_joint(pv, ans, obj.aabb, up, support, axes)
             observations.append(PartObservation(pv, ans, joint, pts))
     tracks = group_parts(observations)

@@ -117,9 +117,9 @@ class RulesReasoner(Reasoner):
         limits = cat.get("limits", {})
         up = view.up / np.linalg.norm(view.up)
         facing = _front_normal(view, up)
-        object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
+        tall = self.cfg.drawer_height_share * _object_height(view)
         sliding = _sliding_pairs([p for p in view.parts if labels[p.index] == "front"
-                                  and p.extent_2d[1] >= self.cfg.drawer_height_share * object_height],
+                                  and p.extent_2d[1] >= tall],
                                  up)  # drawers are short; sliding doors are not
         for part in view.parts:
             label = labels[part.index]
@@ -216,8 +216,7 @@ class RulesReasoner(Reasoner):
         h_axis, v_axis = in_plane_axes(part.normal, view.up, view.frame.pose)
         w, h = part.extent_2d
         up = view.up / np.linalg.norm(view.up)
-        object_height = float(np.abs(view.object_aabb.extent) @ np.abs(up))
-        short = h < self.cfg.drawer_height_share * object_height  # drawers are short fronts
+        short = h < self.cfg.drawer_height_share * _object_height(view)  # drawers are short
         if kind == "drawer":  # a chest of drawers: every front slides out; a tall panel
             #                   is its side
             return PartAnswer(part.index, "drawer" if short else "body",
@@ -284,6 +283,11 @@ class RulesReasoner(Reasoner):
 def _horizontal(ext: np.ndarray, up: np.ndarray) -> list[float]:
     k = int(np.argmax(up))
     return [float(ext[i]) for i in range(3) if i != k]
+
+
+def _object_height(view: ReasoningView) -> float:
+    """The object's extent along up (m)."""
+    return float(np.abs(view.object_aabb.extent) @ np.abs(view.up / np.linalg.norm(view.up)))
 
 
 def _is_panel(p: PartView) -> bool:
