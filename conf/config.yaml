@@ -21,6 +21,8 @@ pipeline:
     count: 3
     min_view_change_m: 0.25  # key frames of one object: camera moved this far ...
     min_view_change_deg: 15.0  # ... or turned this much between them
+    candidates: 10  # largest-mask views kept per object, to choose the key frames from
+    selection: coverage  # coverage: add the views showing the most unseen surface; largest: paper
   mass:
     n_voxels: 64
     model: auto  # auto: shells (the reasoner gives a wall thickness) by surface; voxel: paper

@@ -313,6 +313,10 @@ class PartAnswer:
     # motion, but no joint is lifted from this view)
     spin_axis: Literal["normal", "up", "unseen"] = "normal"
     limits: tuple[float, float] | None = None  # joint range (rad or m); None: a default
+    # how much this view's motion counts when key frames disagree (0-1]: a rule that
+    # guessed (a door's hinge side from nothing but where it sits) says less than one
+    # that saw its evidence (both panels of a sliding pair)
+    confidence: float = 1.0
 
 
 @dataclass

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from physgraph_core.benchmark import _components
-from physgraph_core.metrics.articulation import articulation_metrics, match_joints
+from physgraph_core.metrics.articulation import articulation_metrics, joint_pairs
 from physgraph_core.metrics.files import load_ground_truth
 from physgraph_core.metrics.mass import mass_metrics
 from physgraph_core.metrics.objects import OBJECT_IOU_MIN, match_objects
@@ -62,11 +62,12 @@ def perceive(suite: Path, cache: Path, detector: str) -> None:
         print(f"{d.name}: {len(tracked)} objects, {time.perf_counter() - t0:.0f} s", flush=True)
 
 
-def _joint_records(scene: str, pairs: list[tuple[Any, Any]]) -> list[dict[str, Any]]:
+def _joint_records(scene: str, pairs: list[tuple[Any, Any]], gt_points: Any
+                   ) -> list[dict[str, Any]]:
     """One record per GT joint of a matched object: matched part, types, angle, cost."""
     out = []
     for po, go in pairs:
-        matches = {m.gt: m for m in match_joints(po, go)}
+        matches = {m.gt: m for m in joint_pairs(po, go, None, gt_points)}
         parts = {p.id: p for p in po.parts}
         for g in go.parts:
             if g.joint is None:
@@ -101,9 +102,9 @@ def reason(suite: Path, cache: Path, part_segmenter: str, detector: str) -> dict
         pairs = [(objs[m.pred], gt.objects[m.gt])
                  for m in match_objects(objs, gt.objects, OBJECT_IOU_MIN)]
         seen = truth.visibility.observable() if truth.visibility is not None else None
-        art, _ = articulation_metrics(objs, gt.objects, pairs, observable=seen)
+        art, _ = articulation_metrics(objs, gt.objects, pairs, None, truth.points, seen)
         rows.append(art)
-        records += _joint_records(d.name, pairs)
+        records += _joint_records(d.name, pairs, truth.points)
         pairs_all += pairs
     return {"articulation": pooled_articulation(rows), "mass": mass_metrics(pairs_all),
             "reasoning_s": round(time.perf_counter() - t0, 1), "joints": records}

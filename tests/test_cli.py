@@ -35,10 +35,10 @@ def test_demo_end_to_end_finds_drawer_and_door(tmp_path: Path) -> None:
     assert joints.get("drawer") == "prismatic" and joints.get("door") == "revolute"
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["objects"]["n_matched"] == metrics["objects"]["n_gt"]
-    # the drawer is matched; the door's hinge side needs its handle, which the geometric
-    # part segmenter misses at this distance (a 14 mm bar at 2.7 m), so the door may be
-    # hinged on the wrong edge and then lies beyond the 0.5 m joint match
-    assert metrics["articulation"]["n_type_correct"] >= 1
+    # both parts are matched by their points; the door's hinge side needs its handle,
+    # which the geometric part segmenter can miss at this distance (a 14 mm bar at
+    # 2.7 m), so only the joint types are held here
+    assert metrics["articulation"]["n_type_correct"] == 2
     assert (run / ".hydra" / "config.yaml").exists()
     model = mujoco.MjModel.from_xml_path(str(run / "mujoco" / "scene.xml"))
     assert model.njnt == 2

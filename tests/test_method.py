@@ -8,6 +8,7 @@ import pytest
 
 from physgraph_core.interfaces import Detector, Embedder
 from physgraph_core.pipeline.articulation import axis_angle, lift_joint, line_distance, most_consistent
+from physgraph_core.pipeline.keyframes import KeyframeCandidate, select_keyframes
 from physgraph_core.pipeline.material_field import propagate_hidden, voxel_field, voxel_grid
 from physgraph_core.pipeline.params import AssociationParams, KeyframeParams
 from physgraph_core.pipeline.perception import Perception
@@ -70,10 +71,11 @@ def test_association_merges_overlapping_and_keeps_separate_objects() -> None:
 def test_key_frames_come_from_different_views() -> None:
     """Of neighbouring views only the largest mask stays; other views take the other
     slots (the camera moves 0.1 m per frame here; views 0.25 m apart differ)."""
-    from physgraph_core.pipeline.perception import KeyframeCandidate, TrackedObject
+    from physgraph_core.pipeline.perception import TrackedObject
 
     p = _perception([np.array([1.0, 0.0]), np.array([0.0, 1.0])])
-    p.kf = KeyframeParams(count=3, min_view_change_m=0.25, min_view_change_deg=15.0)
+    p.kf = KeyframeParams(count=3, min_view_change_m=0.25, min_view_change_deg=15.0,
+                          candidates=3)
     obj = TrackedObject(1, None, np.zeros(2), None)  # type: ignore[arg-type]
     mask = np.zeros((2, 2), bool)
     areas = {0: 50, 1: 80, 2: 70, 5: 40, 6: 45, 9: 30, 12: 10}
@@ -83,6 +85,49 @@ def test_key_frames_come_from_different_views() -> None:
         p._push_keyframe(obj, KeyframeCandidate(area, frame, 1.0, mask, pose))
     # 0-2 are one view (1 is its best mask); 5-6 another (6); 9 alone; 12 too small
     assert sorted(k.frame_index for k in obj.keyframes) == [1, 6, 9]
+
+
+def _candidate(area: int, frame: int, voxels: range | np.ndarray | None) -> KeyframeCandidate:
+    keys = None if voxels is None else np.asarray(voxels, dtype=np.int64)
+    return KeyframeCandidate(area, frame, 1.0, np.zeros((2, 2), bool), np.eye(4), keys)
+
+
+def test_coverage_key_frames_add_the_views_that_show_unseen_surface() -> None:
+    # A: the largest view, of the middle (voxels 0-99); B: a bit less of the same;
+    # C: a smaller view of one end (100-149); D: 30 voxels of the middle, 10 of the
+    # other end; E: no lifted points recorded
+    a, b, c = _candidate(100, 0, range(100)), _candidate(90, 1, range(90)), \
+        _candidate(50, 2, range(100, 150))
+    d = _candidate(40, 3, np.r_[0:30, 150:160])
+    e = _candidate(95, 4, None)
+    pool = [d, b, e, a, c]
+
+    def pick(n: int, how: str) -> list[int]:
+        return [k.frame_index for k in select_keyframes(pool, KeyframeParams(count=n,
+                                                                             selection=how))]
+
+    assert pick(2, "largest") == [0, 4]
+    assert pick(2, "coverage") == [0, 2]
+    assert pick(3, "coverage") == [0, 2, 3]
+    assert pick(4, "coverage") == [0, 2, 3, 4]  # no gain left: the larger mask first
+    assert pick(9, "coverage") == [0, 4, 1, 2, 3]  # fewer candidates than count: all
+    with pytest.raises(ValueError, match="selection"):
+        pick(2, "random")
+
+
+def test_objects_get_count_key_frames_while_the_map_keeps_its_candidates() -> None:
+    """Reading the map selects key frames without losing candidates: frames that follow
+    are still ranked against all of them."""
+    p = _perception([np.array([1.0, 0.0]), np.array([0.0, 1.0])])
+    p.kf = KeyframeParams(count=2, min_view_change_m=0.0, min_view_change_deg=0.0,
+                          candidates=4)
+    for i in range(5):
+        p.add_frame(_frame(i))
+    right = next(o for o in p.objects() if o.label == "right")
+    assert len(right.keyframes) == 2 and right.keyframes[0].frame_index == 4
+    pooled = next(o for o in p._objects.values() if o.label == "right")
+    assert sorted(k.frame_index for k in pooled.keyframes) == [1, 2, 3, 4]
+    assert all(k.voxels is not None and len(k.voxels) > 0 for k in pooled.keyframes)
 
 
 def test_score_below_delta_s_starts_a_new_object() -> None:

@@ -205,9 +205,13 @@ def test_mass_point_estimate_is_the_stated_mass_else_the_range_mean() -> None:
 
 
 def _art_scene(gt_joints: list[Joint], pred_joints: list[Joint]) -> dict[str, object]:
-    gt = SceneGraph([obj("1", "cabinet", parts=[part(f"g{i}", "door", j)
+    """Part i of the prediction lies on GT part i (its points), whatever its joint."""
+    def patch(i: int) -> np.ndarray:
+        return grid((i, 5.0, 0.0), (i + 0.2, 5.2, 0.2))
+
+    gt = SceneGraph([obj("1", "cabinet", parts=[part(f"g{i}", "door", j, patch(i))
                                                 for i, j in enumerate(gt_joints)])])
-    pred = SceneGraph([obj("1", "cabinet", parts=[part(f"p{i}", "door", j)
+    pred = SceneGraph([obj("1", "cabinet", parts=[part(f"p{i}", "door", j, patch(i))
                                                   for i, j in enumerate(pred_joints)])])
     return evaluate(pred, gt)["articulation"]
 
@@ -243,6 +247,45 @@ def test_prismatic_has_orientation_error_only_and_unmatched_joints_count_wrong()
 def test_wrong_joint_type_is_matched_but_not_accurate() -> None:
     a = _art_scene([revolute((0, 0, 0), (0, 0, 1))], [prismatic((0.1, 0, 0), (0, 0, 1))])
     assert a["n_matched"] == 1 and a["joint_type_accuracy"] == 0.0
+
+
+def test_joints_are_paired_by_the_parts_they_move_not_by_nearest_axis_lines() -> None:
+    # GT: a door hinged at x = 0 and a knob at x = 0.45 turning about y. Pred: the same
+    # two parts (same points), the door hinged on the wrong edge (x = 0.44, its line
+    # passes 1 cm from the knob's axis) and the knob's axis 5 cm high. Pairing the axis
+    # lines would cross them (0.01 + 0.45 < 0.44 + 0.05); the parts pair door with door.
+    door_pts, knob_pts = grid((0, -0.02, 0), (0.5, 0.0, 1.0), 0.02), grid((0.43, -0.06, 0.48),
+                                                                    (0.47, -0.02, 0.52), 0.01)
+    gt = SceneGraph([obj("1", "cabinet", parts=[
+        part("g0", "door", revolute((0, 0, 0), (0, 0, 1)), door_pts),
+        part("g1", "knob", revolute((0.45, 0, 0.5), (0, 1, 0)), knob_pts)])])
+    pred = SceneGraph([obj("1", "cabinet", parts=[
+        part("p0", "door", revolute((0.44, 0, 0), (0, 0, 1)), door_pts),
+        part("p1", "knob", revolute((0.45, 0, 0.55), (0, 1, 0)), knob_pts)])])
+    m = evaluate(pred, gt)
+    assert {(j["pred"], j["gt"]) for j in m["matching"]["joints"]} == {("p0", "g0"), ("p1", "g1")}
+    assert m["articulation"]["hinge_min_distance_m"] == pytest.approx((0.44 + 0.05) / 2)
+    assert m["articulation"]["orientation_error_deg"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_fixed_fragment_on_a_drawer_does_not_take_the_drawers_joint_match() -> None:
+    # an over-segmented front: a fixed patch lies wholly on the GT drawer, the predicted
+    # drawer 60 % on it (the rest on the body); the part matching pairs the drawer with
+    # the patch, the joint matching pairs it with the predicted drawer
+    drawer = grid((0, -0.02, 0.5), (0.6, 0.0, 0.7), 0.02)
+    body = grid((0, -0.02, 0), (0.6, 0.0, 0.4), 0.02)
+    gt = SceneGraph([obj("1", "cabinet", parts=[
+        part("g0", "body", None, body), part("g1", "drawer", prismatic((0.3, 0, 0.6), (0, -1, 0)),
+                                              drawer)])])
+    patch = drawer[: len(drawer) // 2]
+    moving = np.concatenate([drawer[: int(0.6 * len(drawer))], body[: int(0.4 * len(drawer))]])
+    pred = SceneGraph([obj("1", "cabinet", parts=[
+        part("p0", "top", None, patch),
+        part("p1", "drawer", prismatic((0.3, 0, 0.6), (0, -1, 0)), moving)])])
+    m = evaluate(pred, gt)
+    assert {(x["pred"], x["gt"]) for x in m["matching"]["parts"]} >= {("p0", "g1")}
+    assert [(j["pred"], j["gt"]) for j in m["matching"]["joints"]] == [("p1", "g1")]
+    assert m["articulation"]["joint_type_accuracy"] == 1.0
 
 
 def test_accuracy_over_observable_joints_leaves_out_parts_the_frames_never_showed() -> None:

@@ -89,7 +89,8 @@ def test_streaming_builder_equals_the_batch_run(small_scene: Path) -> None:
     stream = builder.finish()
     assert _comparable(stream) == _comparable(batch)
     n_objects = len(builder.perception._objects)
-    assert max(kept) <= 3 * n_objects  # only frames held as key frames stay in memory
+    cands = PipelineParams().keyframes.candidates
+    assert max(kept) <= cands * n_objects  # only frames held as candidates stay in memory
 
 
 def test_streaming_builder_refuses_a_repeated_frame(small_scene: Path) -> None:

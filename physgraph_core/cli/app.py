@@ -26,7 +26,7 @@ from ..errors import ConfigError, InputError, PhysGraphError
 from ..interfaces import DataSource, SceneCollection
 from ..metrics import evaluate_job
 from ..metrics.pooled import pool_metrics
-from ..pipeline.params import MASS_MODELS, PipelineParams
+from ..pipeline.params import KEYFRAME_SELECTIONS, MASS_MODELS, PipelineParams
 from ..pipeline.run import Components, build_scene_graph
 from ..point_sets import PointSets, graph_points, save_points
 from ..provenance import (
@@ -62,6 +62,9 @@ def pipeline_params(cfg: DictConfig) -> PipelineParams:
     if params.mass.model not in MASS_MODELS:
         raise ConfigError(f"pipeline.mass.model must be one of {list(MASS_MODELS)}, "
                           f"got {params.mass.model!r}")
+    if params.keyframes.selection not in KEYFRAME_SELECTIONS:
+        raise ConfigError(f"pipeline.keyframes.selection must be one of "
+                          f"{list(KEYFRAME_SELECTIONS)}, got {params.keyframes.selection!r}")
     return params
 
 

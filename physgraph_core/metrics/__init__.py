@@ -18,7 +18,7 @@ from typing import Any
 from ..point_sets import PointSets
 from ..types import SceneGraph
 from .affordance import AffordanceQuery, affordance_metrics
-from .articulation import PartVisibility, articulation_metrics
+from .articulation import PartMatchRule, PartVisibility, articulation_metrics
 from .files import GroundTruth, Prediction, load_ground_truth, load_prediction
 from .labels import LabelSimilarity, lexical_similarity, normalise_label
 from .mass import mass_metrics
@@ -49,8 +49,10 @@ def evaluate(pred: SceneGraph, gt: SceneGraph, pred_points: PointSets | None = N
                   for p, g in obj_pairs}
     observable = None if gt_visibility is None else gt_visibility.observable(
         params.observable_min_share, params.observable_min_frames)
-    articulation, joints = articulation_metrics(pred.objects, gt.objects, obj_pairs,
-                                                params.joint_match_max_m, observable)
+    articulation, joints = articulation_metrics(
+        pred.objects, gt.objects, obj_pairs, pred_points, gt_points, observable,
+        PartMatchRule(params.part_match_max_m, params.part_overlap_radius_m,
+                      params.part_overlap_min))
     out: dict[str, Any] = {"objects": object_metrics(pred.objects, gt.objects, pairs)}
     if pred_points is not None and gt_points is not None:
         out["segmentation"] = segmentation_metrics(

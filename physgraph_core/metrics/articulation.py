@@ -1,9 +1,12 @@
 """Articulation metrics (MultiScan protocol as the paper reports them).
 
-Matching: inside each matched object pair, the articulated parts (parts with a joint)
-are assigned one-to-one by Hungarian on a joint cost: the line-to-line distance of the
-two joint axes when both are revolute, else the distance between joint origins; a pair
-counts when the cost < ``JOINT_MATCH_M`` (0.5 m).
+Matching: a joint is scored on the part it moves. Inside each matched object pair the
+parts that have a joint are matched one-to-one as parts are (``parts.match_parts``:
+point overlap, else location). MultiScan and OPD score motion the same way: predicted
+movable parts matched to GT movable parts by their segmentation. (The first version
+assigned the joints themselves by Hungarian on axis line distance. That cost is what MD
+measures, so it lowered MD by construction, and it paired a knob's axis with a door's
+hinge when the two skew lines passed near each other.)
 - Pred # / Total #: articulated parts predicted / in ground truth (whole scene);
 - joint-type accuracy: matched pairs with the same type over *all* ground-truth
   articulated parts (an unmatched GT joint counts as wrong);
@@ -17,16 +20,16 @@ counts when the cost < ``JOINT_MATCH_M`` (0.5 m).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from ..pipeline.articulation import axis_angle, line_distance
 from ..types import ObjectNode, PartNode
+from ..point_sets import PointSets
+from .parts import PART_MATCH_M, PART_OVERLAP_MIN, PART_OVERLAP_RADIUS_M, match_parts
 
-JOINT_MATCH_M = 0.5
 OBSERVABLE_MIN_SHARE = 0.001  # of the image: a part shown smaller in every frame is unseen
 OBSERVABLE_MIN_FRAMES = 3  # ... as is one shown in fewer frames
 
@@ -52,8 +55,18 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class PartMatchRule:
+    """The part-matching thresholds (``parts.match_parts``) the joints are matched by."""
+
+    max_m: float = PART_MATCH_M
+    overlap_radius_m: float = PART_OVERLAP_RADIUS_M
+    overlap_min: float = PART_OVERLAP_MIN
+
+
+@dataclass(frozen=True)
 class JointMatch:
-    """A matched articulated part pair (part ids) and its joint cost (m)."""
+    """A matched part pair where both parts have a joint (part ids), and the joint's
+    distance (m): axis line distance when both are revolute, else origin distance."""
 
     pred: str
     gt: str
@@ -69,22 +82,27 @@ def joint_cost(p: PartNode, g: PartNode) -> float:
     return float(np.linalg.norm(p.joint.origin - g.joint.origin))
 
 
-def match_joints(pred: ObjectNode, gt: ObjectNode,
-                 max_m: float = JOINT_MATCH_M) -> list[JointMatch]:
-    """Hungarian on ``joint_cost`` between the articulated parts of one object pair."""
-    pp = [p for p in pred.parts if p.joint is not None]
-    gp = [g for g in gt.parts if g.joint is not None]
+def joint_pairs(pred: ObjectNode, gt: ObjectNode, pred_points: PointSets | None,
+                gt_points: PointSets | None, rule: PartMatchRule = PartMatchRule()
+                ) -> list[JointMatch]:
+    """The articulated parts of one object pair, matched as parts are
+    (``parts.match_parts``) but among the parts with a joint only: a fixed fragment of a
+    drawer's front cannot take the drawer's match."""
+    pp = {p.id: p for p in pred.parts if p.joint is not None}
+    gp = {g.id: g for g in gt.parts if g.joint is not None}
     if not pp or not gp:
         return []
-    cost = np.array([[joint_cost(p, g) for g in gp] for p in pp])
-    rows, cols = linear_sum_assignment(cost)
-    return [JointMatch(pp[r].id, gp[c].id, float(cost[r, c]))
-            for r, c in zip(rows, cols) if cost[r, c] < max_m]
+    ms = match_parts(replace(pred, parts=list(pp.values())), replace(gt, parts=list(gp.values())),
+                     pred_points, gt_points, rule.max_m, rule.overlap_radius_m, rule.overlap_min)
+    return [JointMatch(m.pred, m.gt, joint_cost(pp[m.pred], gp[m.gt])) for m in ms]
 
 
 def articulation_metrics(pred_objects: list[ObjectNode], gt_objects: list[ObjectNode],
                          pairs: list[tuple[ObjectNode, ObjectNode]],
-                         max_m: float = JOINT_MATCH_M, observable: set[str] | None = None,
+                         pred_points: PointSets | None = None,
+                         gt_points: PointSets | None = None,
+                         observable: set[str] | None = None,
+                         rule: PartMatchRule = PartMatchRule(),
                          ) -> tuple[dict[str, Any], list[JointMatch]]:
     """The ``articulation`` section and the joint pairs it was computed on; with
     ``observable`` (GT part ids the frames show) also the counts over those."""
@@ -96,7 +114,7 @@ def articulation_metrics(pred_objects: list[ObjectNode], gt_objects: list[Object
     for po, go in pairs:
         parts_p = {p.id: p for p in po.parts}
         parts_g = {g.id: g for g in go.parts}
-        for m in match_joints(po, go, max_m):
+        for m in joint_pairs(po, go, pred_points, gt_points, rule):
             p, g = parts_p[m.pred].joint, parts_g[m.gt].joint
             assert p is not None and g is not None
             matches.append(m)

@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from .affordance import AFFORDANCE_IOU_MIN
-from .articulation import JOINT_MATCH_M, OBSERVABLE_MIN_FRAMES, OBSERVABLE_MIN_SHARE
+from .articulation import OBSERVABLE_MIN_FRAMES, OBSERVABLE_MIN_SHARE
 from .objects import OBJECT_IOU_MIN
 from .parts import PART_MATCH_M, PART_OVERLAP_MIN, PART_OVERLAP_RADIUS_M
 from .segmentation import IGNORED_CLASSES, SEG_MAX_DISTANCE_M
@@ -18,7 +18,6 @@ class MetricParams:
     """Thresholds of the matching rules (defaults are the documented ones)."""
 
     object_iou_min: float = OBJECT_IOU_MIN
-    joint_match_max_m: float = JOINT_MATCH_M
     part_overlap_radius_m: float = PART_OVERLAP_RADIUS_M
     part_overlap_min: float = PART_OVERLAP_MIN
     part_match_max_m: float = PART_MATCH_M
@@ -40,8 +39,8 @@ def describe(params: MetricParams, similarity_name: str) -> dict[str, Any]:
                   "part_overlap_radius_m of the GT part, kept when >= part_overlap_min; "
                   "stage 2, the rest: Hungarian on joint-origin (both articulated) or "
                   "centroid/origin distance, kept when <= part_match_max_m"),
-        "joints": ("inside matched objects, Hungarian on axis line distance (both revolute) "
-                   "or origin distance; a pair counts when cost < joint_match_max_m"),
+        "joints": ("inside matched objects, the parts with a joint matched as parts are, "
+                   "among themselves"),
         "observable_joints": ("with gt/part_visibility.json: GT joints of parts shown in "
                               ">= observable_min_frames frames, in one of them over "
                               "observable_min_share of the image"),

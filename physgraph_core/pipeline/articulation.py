@@ -300,14 +300,15 @@ def majority_label(track: PartTrack) -> str:
 
 def aggregate_joint(track: PartTrack) -> Joint | None:
     """The majority motion among the observations that agree with the track's label (a
-    part called a drawer moves like the views that called it a drawer); ties go to the
-    moving type, since a view that missed the motion says less than one that saw it.
-    The joint kept is the most consistent of that type."""
+    part called a drawer moves like the views that called it a drawer), each view
+    counting its answer's ``confidence``; ties go to the moving type, since a view that
+    missed the motion says less than one that saw it. The joint kept is the most
+    consistent of that type."""
     label = majority_label(track)
     agreeing = [o for o in track.observations if o.answer.label == label]
-    votes: dict[str, int] = {}
+    votes: dict[str, float] = {}
     for o in agreeing:
-        votes[o.answer.motion] = votes.get(o.answer.motion, 0) + 1
+        votes[o.answer.motion] = votes.get(o.answer.motion, 0.0) + o.answer.confidence
     motion = max(sorted(votes), key=lambda m: (votes[m], m != "fixed"))
     joints = [o.joint for o in agreeing if o.joint is not None and o.joint.type == motion]
     return most_consistent(joints) if joints else None

@@ -1,6 +1,7 @@
 """The method's own parameters (not a backend's): association, key frames, mass.
 
-Defaults are the paper's (lambda = 0.3, delta_s = 0.25, N_v = 64, 3 key frames).
+Defaults are the paper's (lambda = 0.3, delta_s = 0.25, N_v = 64, 3 key frames), except
+the key frames' ``selection`` (see ``keyframes.py``).
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ class AssociationParams:
     pose_jump_deg: float = 45.0  # ... as are turns larger than this (perception.pose_jumps)
 
 
+KEYFRAME_SELECTIONS = ("coverage", "largest")
+
+
 @dataclass
 class KeyframeParams:
     count: int = 3  # key frames per object
@@ -30,6 +34,13 @@ class KeyframeParams:
     # moved >= min_view_change_m or turned >= min_view_change_deg (0 and 0: off)
     min_view_change_m: float = 0.25
     min_view_change_deg: float = 15.0
+    # the largest-mask views kept per object while streaming, to choose ``count`` from
+    # (at least ``count``); with no frame lookup the builder keeps their frames in memory
+    candidates: int = 10
+    # largest: the paper's largest masks; coverage: the largest, then the views that
+    # add the most unseen surface (keyframes.py)
+    selection: str = "coverage"
+    coverage_voxel_m: float = 0.05  # voxel size the coverage counts surface in
 
 
 MASS_MODELS = ("auto", "voxel")

@@ -14,25 +14,15 @@ from __future__ import annotations
 import heapq
 import time
 from collections import Counter, defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..interfaces import Detector, Embedder, MapBackend
 from ..types import AABB, Detection, Frame, Gaussians
+from .keyframes import KeyframeCandidate, select_keyframes, surface_voxels
 from .params import AssociationParams, KeyframeParams
 from .spatial_index import AABBGrid
-
-
-@dataclass(order=True)
-class KeyframeCandidate:
-    """A detection that may serve as one of an object's key frames."""
-
-    area: int
-    frame_index: int
-    score: float = field(compare=False)
-    mask: np.ndarray = field(compare=False, repr=False)
-    pose: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -47,6 +37,7 @@ class TrackedObject:
     labels: Counter[str] = field(default_factory=Counter)
     track_ids: set[int] = field(default_factory=set)  # detector identities merged in
     keyframes: list[KeyframeCandidate] = field(default_factory=list)  # min-heap by area
+    # (the candidate pool while mapping; objects() returns the selected key frames)
 
     @property
     def label(self) -> str:
@@ -194,7 +185,7 @@ class Perception:
         if det.track_id is not None:
             obj.track_ids.add(det.track_id)
             self._track_owner.setdefault(det.track_id, obj.id)
-        self._offer_keyframe(obj, frame, det)
+        self._offer_keyframe(obj, frame, det, g)
         return obj.id
 
     def _best_match(self, box: AABB, feat: np.ndarray, track_id: int | None = None
@@ -220,16 +211,18 @@ class Perception:
             return None
         return int(ids[overlapping][best])
 
-    def _offer_keyframe(self, obj: TrackedObject, frame: Frame, det: Detection) -> None:
+    def _offer_keyframe(self, obj: TrackedObject, frame: Frame, det: Detection,
+                        g: Gaussians) -> None:
         if det.score < self.kf.min_score:
             return
-        self._push_keyframe(obj, KeyframeCandidate(det.area, frame.index, det.score, det.mask,
-                                                    np.asarray(frame.pose)))
+        self._push_keyframe(obj, KeyframeCandidate(
+            det.area, frame.index, det.score, det.mask, np.asarray(frame.pose),
+            surface_voxels(g.means, self.kf.coverage_voxel_m)))
 
     def _push_keyframe(self, obj: TrackedObject, cand: KeyframeCandidate) -> None:
-        """Keep the ``count`` largest-mask detections (a min-heap by area) from views that
-        differ (``min_view_change_m`` / ``_deg``): neighbouring frames of a scan show the
-        same parts from the same side, while other views show the parts one hides."""
+        """Keep the ``candidates`` largest-mask detections (a min-heap by area) from views
+        that differ (``min_view_change_m`` / ``_deg``): neighbouring frames of a scan show
+        the same parts from the same side, while other views show the parts one hides."""
         near = [k for k in obj.keyframes if self._same_view(k, cand)]
         if near:
             if all(cand > k for k in near):  # a better view of the same moment
@@ -237,7 +230,7 @@ class Perception:
                 heapq.heapify(obj.keyframes)
                 heapq.heappush(obj.keyframes, cand)
             return
-        if len(obj.keyframes) < self.kf.count:
+        if len(obj.keyframes) < max(self.kf.candidates, self.kf.count):
             heapq.heappush(obj.keyframes, cand)
         elif cand > obj.keyframes[0]:
             heapq.heapreplace(obj.keyframes, cand)
@@ -260,10 +253,13 @@ class Perception:
         return len(self._objects)
 
     def objects(self) -> list[TrackedObject]:
-        """Mapped objects after noise removal and post-merge of duplicates."""
+        """Mapped objects after noise removal and post-merge of duplicates, each with its
+        ``count`` key frames chosen from its candidates (the map keeps the candidates, so
+        more frames can follow)."""
         kept = [o for o in self._objects.values() if o.n_detections >= self.assoc.min_detections]
         self.stats.removed_noise = len(self._objects) - len(kept)
-        return self._post_merge(kept)
+        return [replace(o, keyframes=select_keyframes(o.keyframes, self.kf))
+                for o in self._post_merge(kept)]
 
     def _post_merge(self, objs: list[TrackedObject]) -> list[TrackedObject]:
         """Merge objects that mostly contain one another and look alike."""

@@ -53,8 +53,8 @@ class SceneGraphBuilder:
 
     Reasoning needs each object's key frames again; with ``frame_lookup`` (a data
     source's ``frame``) they are re-read at the end, else the builder keeps in memory
-    exactly the frames some object still holds as a key frame (at most ``count`` per
-    object), dropping the others as they are outranked.
+    exactly the frames some object still holds as a key frame candidate (at most
+    ``keyframes.candidates`` per object), dropping the others as they are outranked.
     """
 
     def __init__(self, components: Components, params: PipelineParams | None = None,

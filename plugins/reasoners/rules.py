@@ -41,6 +41,7 @@ class RulesReasonerConfig(PluginConfig):
     top_band: float = 0.15  # share of the object's height counted as its top
     drawer_max_plane_share: float = 0.85  # an open drawer's floor comes with its walls
     worktop_band: float = 0.25  # the largest level patch in this top share is the top
+    guess_confidence: float = 0.5  # vote of a door hinged on its nearer edge for want of a cue
 
 
 def load_knowledge_base() -> dict[str, Any]:
@@ -128,7 +129,8 @@ class RulesReasoner(Reasoner):
                 kind = cat.get("fronts", "auto")
                 if part.index in sliding and kind != "drawer":
                     kind = "slide"
-                answer = self._front(view, part, handles, kind, knobs)
+                answer = self._front(view, part, handles, kind, knobs,
+                                     cat.get("front_prior", "drawer"))
             elif label == "knob":
                 answer = PartAnswer(part.index, "knob", "revolute")
             elif label == "cap":
@@ -165,6 +167,7 @@ class RulesReasoner(Reasoner):
         high = [p for p in view.parts if abs(p.normal @ up) > c.level_cos
                 and float(p.centroid @ up) > hi - c.worktop_band * max(hi - lo, 1e-6)]
         worktop = max(high, key=lambda p: p.area_px).index if high else None
+        handle_shaped = [p for p in view.parts if self._handle_shaped(p)]
         for p in view.parts:
             w, h = p.extent_2d
             level = abs(p.normal @ up) > c.level_cos
@@ -180,8 +183,7 @@ class RulesReasoner(Reasoner):
             elif cat.get("knobs") and p.index != biggest and max(w, h) < c.knob_max_size \
                     and max(w, h) < c.knob_max_elongation * max(min(w, h), 1e-6) and not level:
                 labels[p.index] = "knob"
-            elif (min(w, h) < c.handle_thickness or max(w, h) < c.handle_max_size) \
-                    and max(w, h) < c.handle_max_length and p.index != biggest:
+            elif self._handle_shaped(p) and p.index != biggest:
                 labels[p.index] = "handle"
             elif level and cat.get("drawers") and p.index != worktop and _below_top(p, up, hi) \
                     and p.plane_share < c.drawer_max_plane_share \
@@ -190,7 +192,7 @@ class RulesReasoner(Reasoner):
             elif level:
                 labels[p.index] = "top"
             elif articulated and cat.get("fronts") != "none" and _is_panel(p) \
-                    and self._is_front(p, view, cat):
+                    and self._is_front(p, view, cat, handle_shaped):
                 labels[p.index] = "front"
             else:
                 labels[p.index] = "body"
@@ -201,18 +203,31 @@ class RulesReasoner(Reasoner):
                     labels[p.index] = "leg"
         return labels
 
-    def _is_front(self, p: PartView, view: ReasoningView, cat: dict[str, Any]) -> bool:
-        """A front covers less than ``front_share`` of its face and does not span the
-        face in both directions (an appliance's side panel does)."""
+    def _handle_shaped(self, p: PartView) -> bool:
+        """Thin, or small, and not long: a handle's patch (if it is not the biggest)."""
+        c = self.cfg
+        w, h = p.extent_2d
+        return (min(w, h) < c.handle_thickness or max(w, h) < c.handle_max_size) \
+            and max(w, h) < c.handle_max_length
+
+    def _is_front(self, p: PartView, view: ReasoningView, cat: dict[str, Any],
+                  handles: list[PartView] = ()) -> bool:
+        """A front does not span its face in both directions (an appliance's side panel
+        does) and covers less than ``front_share`` of it, unless a handle stands on it:
+        a fridge's lower door is most of its front, and sides carry no handles."""
         share, cover_w, cover_h = _face_cover(p, view)
+        if min(cover_w, cover_h) >= self.cfg.full_cover:
+            return False
         return share < cat.get("front_share", self.cfg.max_front_share) \
-            and min(cover_w, cover_h) < self.cfg.full_cover
+            or _handle_on(p, [h for h in handles if h.index != p.index]) is not None
 
     def _front(self, view: ReasoningView, part: PartView, handles: list[PartView],
-               kind: str = "auto", knobs: list[PartView] = ()) -> PartAnswer:
+               kind: str = "auto", knobs: list[PartView] = (), prior: str = "drawer"
+               ) -> PartAnswer:
         """Door or drawer, from where its handle is and its shape; a category whose fronts
         slide (``fronts: "slide"``) has sliding doors, moving along the front's
-        horizontal edge."""
+        horizontal edge. A short front cut off by the image border or an occluder is
+        what the category's fronts usually are (``front_prior``: a fridge's are doors)."""
         h_axis, v_axis = in_plane_axes(part.normal, view.up, view.frame.pose)
         w, h = part.extent_2d
         up = view.up / np.linalg.norm(view.up)
@@ -239,18 +254,22 @@ class RulesReasoner(Reasoner):
             return _door(part.index, _hinge(part, hinge_side * h_axis, part.normal))
         # a front cut off by the image border or by something in front of it shows
         # less than its width: its shape says nothing
-        if short and (w >= 1.2 * h or offset is not None or _cut_off(part, view)):
+        cut = short and _cut_off(part, view)
+        if cut and prior == "door":
+            pass  # a door's slice: hinged as below
+        elif short and (w >= 1.2 * h or offset is not None or cut):
             return PartAnswer(part.index, "drawer", "prismatic")
         # a tall front with no telling handle: hinged away from the controls beside it
         # (a microwave's knobs), else on the side nearer the object's edge
         beside = [float((k.centroid - part.centroid) @ h_axis) / max(w, 1e-6) for k in knobs]
         beside = [b for b in beside if abs(b) > 0.5]
         if beside:
-            side = -float(np.sign(np.mean(beside)))
-        else:
-            rel = (part.centroid - view.object_aabb.center) @ h_axis
-            side = 1.0 if rel > 0 else -1.0
-        return _door(part.index, _hinge(part, side * h_axis, part.normal))
+            return _door(part.index, _hinge(part, -float(np.sign(np.mean(beside))) * h_axis,
+                                            part.normal))
+        rel = (part.centroid - view.object_aabb.center) @ h_axis
+        door = _door(part.index, _hinge(part, (1.0 if rel > 0 else -1.0) * h_axis, part.normal))
+        door.confidence = self.cfg.guess_confidence  # nothing seen says door, nor which side
+        return door
 
     def _materials(self, cat: dict[str, Any], label: str) -> list[tuple[Material, float]]:
         table = cat.get("materials", {})
@@ -291,9 +310,11 @@ def _object_height(view: ReasoningView) -> float:
 
 
 def _is_panel(p: PartView) -> bool:
-    """An upright, roughly rectangular patch big enough to be a door or drawer front."""
+    """An upright, roughly rectangular patch big enough to be a door or drawer front
+    (the smallest fronts of the assets, microwave doors, are 0.29 m across; a slice of
+    a front cut off by the image border is still as long as the front)."""
     w, h = p.extent_2d
-    if min(w, h) < 0.08 or max(w, h) / max(min(w, h), 1e-6) > 6:
+    if min(w, h) < 0.08 or max(w, h) < 0.15 or max(w, h) / max(min(w, h), 1e-6) > 6:
         return False
     return len(p.vertices_2d) <= 8
 
