@@ -246,3 +246,123 @@ def test_a_flat_level_board_below_the_top_is_a_shelf_and_one_with_walls_an_open_
     board.plane_share = 0.6  # the floor seen with the drawer's walls
     _, ans = _reason("cabinet", [front, board], aabb)
     assert {a.part_index: a for a in ans.parts}[1].motion == "prismatic"
+
+
+def _grid(lo, hi, step: float = 0.02) -> np.ndarray:
+    axes = [np.arange(a, b + 1e-9, step) if b > a else np.array([a]) for a, b in zip(lo, hi)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+def test_an_open_door_is_hinged_on_the_edge_that_meets_the_body() -> None:
+    from physgraph_plugins.reasoners.rules import _contact_side
+
+    # a door open 45 degrees about the vertical line x = y = 0, the body's front face
+    # along x > 0 at y = 0 behind it
+    s = np.linspace(0.0, 0.5, 26)
+    leaf = np.array([[-t * np.sqrt(0.5), -t * np.sqrt(0.5), z] for t in s for z in np.linspace(0, 1, 21)])
+    n = np.array([np.sqrt(0.5), -np.sqrt(0.5), 0.0])
+    door = _part(0, leaf.mean(0), n, (0.5, 1.0))
+    door.points = leaf
+    body = _part(1, [0.3, 0.0, 0.5], [0, -1, 0], (0.6, 1.0))
+    body.points = _grid((0.01, 0.0, 0.0), (0.6, 0.0, 1.0))
+    h_axis = np.array([-np.sqrt(0.5), -np.sqrt(0.5), 0.0])  # along the leaf, away from the hinge
+    assert _contact_side(door, [body], h_axis) == -1.0
+    assert _contact_side(door, [body], -h_axis) == 1.0
+    # closed, with the carcass along both of its sides: no side stands out
+    closed = _part(0, [0.0, -0.02, 0.5], [0, -1, 0], (0.5, 1.0))
+    closed.points = _grid((-0.25, -0.02, 0.0), (0.25, -0.02, 1.0))
+    frame_ = _part(1, [0.0, 0.0, 0.5], [0, 0, 1], (0.6, 0.02))
+    frame_.points = np.r_[_grid((-0.3, 0.0, 0.0), (-0.26, 0.0, 1.0)), _grid((0.26, 0.0, 0.0), (0.3, 0.0, 1.0))]
+    assert _contact_side(closed, [frame_], np.array([1.0, 0.0, 0.0])) is None
+    # a leaf beside it, parallel (a double door's other leaf), is not where a hinge is
+    other = _part(2, [0.5, -0.02, 0.5], [0, -1, 0], (0.5, 1.0))
+    other.points = _grid((0.26, -0.02, 0.0), (0.76, -0.02, 1.0))
+    assert _contact_side(closed, [other], np.array([1.0, 0.0, 0.0])) is None
+
+
+def test_a_drawer_pulled_out_in_front_of_the_top_is_an_open_drawer() -> None:
+    aabb = AABB(np.array([0.0, -0.4, 0.0]), np.array([0.8, 0.45, 0.75]))
+    top = _part(0, [0.4, 0.2, 0.75], [0, 0, 1], (0.8, 0.45), area=30000)
+    top.points = _grid((0.0, 0.0, 0.75), (0.8, 0.45, 0.75), 0.05)
+    fronts = [_part(i, [0.4, 0.0, 0.6 - 0.15 * i], [0, -1, 0], (0.7, 0.13), area=6000)
+              for i in (1, 2, 3)]
+    # the top drawer pulled out 0.35 m: its box, seen from above, rises to 2 cm under the
+    # top (so it is not below the top) and lies in front of it
+    v = [[0.1, -0.35, 0.73], [0.7, -0.35, 0.73], [0.7, -0.05, 0.73], [0.1, -0.05, 0.73]]
+    box = _part(4, [0.4, -0.2, 0.7], [0, 0, 1], (0.6, 0.3), v, area=9000)
+    box.points = _grid((0.1, -0.35, 0.67), (0.7, -0.05, 0.73), 0.06)
+    box.plane_share = 0.6
+    _, ans = _reason("drawer_cabinet", [top, *fronts, box], aabb)
+    by = {a.part_index: a for a in ans.parts}
+    assert (by[4].label, by[4].motion) == ("drawer", "prismatic")
+    box.points = box.points + [0, 0.35, 0]  # the same board over the carcass: part of the top
+    box.centroid = box.centroid + [0, 0.35, 0]
+    _, ans = _reason("drawer_cabinet", [top, *fronts, box], aabb)
+    assert {a.part_index: a for a in ans.parts}[4].motion == "fixed"
+
+
+def test_a_panel_carrying_a_handle_is_a_front_however_much_of_its_face_it_covers() -> None:
+    aabb = AABB(np.zeros(3), np.array([0.6, 0.65, 1.35]))
+    lower = _part(0, [0.3, 0.0, 0.55], [0, -1, 0], (0.58, 1.1), area=60000)  # 82 % of the face
+    upper = _part(1, [0.3, 0.0, 1.23], [0, -1, 0], (0.58, 0.22), area=12000)
+    _, ans = _reason("fridge", [lower, upper], aabb)
+    assert {a.part_index: a for a in ans.parts}[0].motion == "fixed"  # too much of the face
+    handle = _part(2, [0.05, -0.04, 0.8], [0, -1, 0], (0.02, 0.3), area=500)
+    handle.mask = np.zeros((4, 4), bool)
+    handle.mask[1:3, 0] = True
+    lower.mask = np.ones((4, 4), bool)
+    upper.mask = np.ones((4, 4), bool)
+    _, ans = _reason("fridge", [lower, upper, handle], aabb)
+    by = {a.part_index: a for a in ans.parts}
+    assert (by[0].label, by[0].motion) == ("door", "revolute")
+
+
+def test_a_cut_off_short_front_is_a_door_on_a_fridge_and_a_drawer_on_a_counter() -> None:
+    aabb = AABB(np.zeros(3), np.array([0.6, 0.65, 1.8]))
+    # the lower edge of an open freezer door at the image's top border: short and wide
+    slice_ = _part(0, [0.3, 0.0, 1.75], [0, -1, 0], (0.55, 0.1),
+                   [[0.02, 0, 1.7], [0.58, 0, 1.7], [0.58, 0, 1.8], [0.02, 0, 1.8]], area=9000)
+    slice_.mask = np.zeros((4, 4), bool)
+    slice_.mask[0, :] = True
+    body = _part(1, [0.3, 0.0, 0.8], [0, -1, 0], (0.6, 1.6), area=50000)
+    body.mask = np.zeros((4, 4), bool)
+    body.mask[1:, :] = True
+    _, ans = _reason("fridge", [slice_, body], aabb)
+    assert {a.part_index: a for a in ans.parts}[0].motion == "revolute"
+    _, ans = _reason("cabinet", [slice_, body], AABB(np.zeros(3), np.array([0.6, 0.65, 0.9])))
+    assert {a.part_index: a for a in ans.parts}[0].motion == "prismatic"
+
+
+def test_a_patch_under_15_cm_is_no_front() -> None:
+    from physgraph_plugins.reasoners.rules import _is_panel
+
+    assert not _is_panel(_part(0, [0, 0, 0], [0, -1, 0], (0.12, 0.09)))
+    assert _is_panel(_part(0, [0, 0, 0], [0, -1, 0], (0.38, 0.09)))
+
+
+def test_a_hinge_at_a_single_outstanding_corner_runs_along_its_upright_side() -> None:
+    from physgraph_plugins.reasoners.rules import _hinge
+
+    # a door open part-way, its lower half out of view: the polygon's corner farthest
+    # along -x is alone there; of its two sides, the upright one is the hinge
+    v = [[0.0, -0.3, 1.0], [-0.2, -0.1, 1.0], [-0.2, -0.1, 0.6], [0.3, -0.2, 0.6]]
+    part = _part(0, np.mean(v, 0), [np.sqrt(0.5), -np.sqrt(0.5), 0.0], (0.3, 0.4), v)
+    s, e = _hinge(part, np.array([-1.0, 0.0, 0.0]), part.normal)
+    assert {s, e} == {1, 2}
+
+
+def test_a_guessed_hinge_is_outvoted_by_a_view_that_saw_the_part_slide() -> None:
+    from physgraph_core.pipeline.articulation import PartTrack, aggregate_joint
+    from physgraph_core.types import Joint
+
+    pv = _part(0, [0, 0, 0.5], [0, -1, 0], (0.5, 1.0))
+    slide = PartObservation(pv, PartAnswer(0, "door", "prismatic"),
+                            Joint("prismatic", np.array([1.0, 0, 0]), np.zeros(3), (0, 0.4)), pv.points)
+
+    def guess() -> PartObservation:
+        return PartObservation(pv, PartAnswer(0, "door", "revolute", confidence=0.5),
+                               Joint("revolute", np.array([0, 0, 1.0]), np.zeros(3), (0, 1.5)),
+                               pv.points)
+
+    assert aggregate_joint(PartTrack([slide, guess()])).type == "prismatic"
+    assert aggregate_joint(PartTrack([slide, guess(), guess(), guess()])).type == "revolute"

@@ -115,6 +115,7 @@ class RulesReasoner(Reasoner):
         answers = []
         handles = [p for p in view.parts if labels[p.index] == "handle"]
         knobs = [p for p in view.parts if labels[p.index] == "knob"]
+        structure = [p for p in view.parts if labels[p.index] not in ("handle", "knob")]
         limits = cat.get("limits", {})
         up = view.up / np.linalg.norm(view.up)
         facing = _front_normal(view, up)
@@ -130,7 +131,7 @@ class RulesReasoner(Reasoner):
                 if part.index in sliding and kind != "drawer":
                     kind = "slide"
                 answer = self._front(view, part, handles, kind, knobs,
-                                     cat.get("front_prior", "drawer"))
+                                     cat.get("front_prior", "drawer"), structure)
             elif label == "knob":
                 answer = PartAnswer(part.index, "knob", "revolute")
             elif label == "cap":
@@ -166,7 +167,8 @@ class RulesReasoner(Reasoner):
         # floor, even below a higher backsplash or sink
         high = [p for p in view.parts if abs(p.normal @ up) > c.level_cos
                 and float(p.centroid @ up) > hi - c.worktop_band * max(hi - lo, 1e-6)]
-        worktop = max(high, key=lambda p: p.area_px).index if high else None
+        top_patch = max(high, key=lambda p: p.area_px) if high else None
+        worktop = top_patch.index if top_patch is not None else None
         handle_shaped = [p for p in view.parts if self._handle_shaped(p)]
         for p in view.parts:
             w, h = p.extent_2d
@@ -185,10 +187,12 @@ class RulesReasoner(Reasoner):
                 labels[p.index] = "knob"
             elif self._handle_shaped(p) and p.index != biggest:
                 labels[p.index] = "handle"
-            elif level and cat.get("drawers") and p.index != worktop and _below_top(p, up, hi) \
+            elif level and cat.get("drawers") and p.index != worktop \
+                    and (_below_top(p, up, hi) or _in_front_of(p, top_patch, facing)) \
                     and p.plane_share < c.drawer_max_plane_share \
                     and _edge_along(p, facing) is not None:
-                labels[p.index] = "open_drawer"  # an open drawer's floor, below the top
+                labels[p.index] = "open_drawer"  # an open drawer: below the top or out
+                #                                  in front of it
             elif level:
                 labels[p.index] = "top"
             elif articulated and cat.get("fronts") != "none" and _is_panel(p) \
@@ -222,8 +226,8 @@ class RulesReasoner(Reasoner):
             or _handle_on(p, [h for h in handles if h.index != p.index]) is not None
 
     def _front(self, view: ReasoningView, part: PartView, handles: list[PartView],
-               kind: str = "auto", knobs: list[PartView] = (), prior: str = "drawer"
-               ) -> PartAnswer:
+               kind: str = "auto", knobs: list[PartView] = (), prior: str = "drawer",
+               structure: list[PartView] = ()) -> PartAnswer:
         """Door or drawer, from where its handle is and its shape; a category whose fronts
         slide (``fronts: "slide"``) has sliding doors, moving along the front's
         horizontal edge. A short front cut off by the image border or an occluder is
@@ -266,6 +270,9 @@ class RulesReasoner(Reasoner):
         if beside:
             return _door(part.index, _hinge(part, -float(np.sign(np.mean(beside))) * h_axis,
                                             part.normal))
+        side = _contact_side(part, structure, h_axis)
+        if side is not None:  # open part-way: hinged on the edge that meets the body
+            return _door(part.index, _hinge(part, side * h_axis, part.normal))
         rel = (part.centroid - view.object_aabb.center) @ h_axis
         door = _door(part.index, _hinge(part, (1.0 if rel > 0 else -1.0) * h_axis, part.normal))
         door.confidence = self.cfg.guess_confidence  # nothing seen says door, nor which side
@@ -428,14 +435,54 @@ def _hinge(part: PartView, toward: np.ndarray, opening: np.ndarray) -> tuple[int
         pos = (v3[edge] - part.centroid) @ across
         if np.ptp(pos) >= 0.6 * extent:
             break
-    if len(edge) < 2:
-        return None
-    pos = (v3[edge] - part.centroid) @ across
-    s, e = int(edge[np.argmin(pos)]), int(edge[np.argmax(pos)])
+    if len(edge) >= 2:
+        pos = (v3[edge] - part.centroid) @ across
+        s, e = int(edge[np.argmin(pos)]), int(edge[np.argmax(pos)])
+    else:  # one corner stands out (a door open part-way, half out of view): the polygon
+        #    side at that corner that runs along the hinge direction
+        corner = int(ok[np.argmax(along)])
+        sides = [j for j in ((corner - 1) % len(v3), (corner + 1) % len(v3)) if j in ok]
+        cos = [abs(float(_unit_or_zero(v3[j] - v3[corner]) @ across)) for j in sides]
+        if not sides or max(cos) < np.cos(np.radians(30.0)):
+            return None
+        s, e = corner, sides[int(np.argmax(cos))]
     axis = v3[e] - v3[s]
     if np.cross(axis, part.centroid - v3[s]) @ opening < 0:
         s, e = e, s
     return s, e
+
+
+def _contact_side(part: PartView, structure: list[PartView], h_axis: np.ndarray,
+                  touch_m: float = 0.03, free_m: float = 0.08) -> float | None:
+    """+1 or -1 along ``h_axis``: the side edge of the part that meets the rest of the
+    object (``structure``: its patches but handles and knobs), when only one does.
+    Hinges lie where parts meet (the paper's hinge candidates); a door open part-way
+    touches the body at its hinge only, a closed one along both sides (None). Patches
+    parallel to the part are left out: the leaves of a closed double door, or fronts
+    side by side, meet each other where no hinge is."""
+    pts = part.points
+    others = [p.points for p in structure if p.index != part.index and p.points is not None
+              and len(p.points) and abs(float(p.normal @ part.normal)) < np.cos(np.radians(15))]
+    if pts is None or len(pts) < 20 or not others:
+        return None
+    along = (pts - part.centroid) @ h_axis
+    span = float(np.ptp(along))
+    if span < 0.1:  # too narrow to tell its sides apart
+        return None
+    tree = cKDTree(np.concatenate(others)[::4])
+    gaps = []
+    for side in (1.0, -1.0):
+        edge = pts[side * along >= float(np.max(side * along)) - 0.1 * span]
+        gaps.append(float(np.percentile(tree.query(edge)[0], 10)))  # where it meets
+    near, far = min(gaps), max(gaps)
+    if near > touch_m or far < free_m:
+        return None
+    return 1.0 if gaps[0] < gaps[1] else -1.0
+
+
+def _unit_or_zero(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-9 else np.zeros_like(v)
 
 
 def _sliding_pairs(fronts: list[PartView], up: np.ndarray, gap: tuple[float, float] = (0.008, 0.06)
@@ -470,6 +517,15 @@ def _front_normal(view: ReasoningView, up: np.ndarray) -> np.ndarray:
         n = view.frame.pose[:3, 3] - view.object_aabb.center
     n = n - (n @ up) * up
     return n / max(float(np.linalg.norm(n)), 1e-9)
+
+
+def _in_front_of(p: PartView, top: PartView | None, facing: np.ndarray,
+                 margin: float = 0.05) -> bool:
+    """The patch's centre lies out in front of the object's top (along ``facing``): a
+    drawer pulled out, whose sides rise almost to the top."""
+    if top is None or top.points is None or not len(top.points):
+        return False
+    return float(p.centroid @ facing) > float(np.percentile(top.points @ facing, 98)) + margin
 
 
 def _below_top(p: PartView, up: np.ndarray, top: float, margin: float = 0.03) -> bool:
