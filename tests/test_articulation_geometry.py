@@ -366,3 +366,27 @@ def test_a_guessed_hinge_is_outvoted_by_a_view_that_saw_the_part_slide() -> None
 
     assert aggregate_joint(PartTrack([slide, guess()])).type == "prismatic"
     assert aggregate_joint(PartTrack([slide, guess(), guess(), guess()])).type == "revolute"
+
+
+def test_a_fridge_panel_with_no_handle_is_its_body_at_half_a_vote() -> None:
+    # a fridge's side seen whole: upright, a third of its face, no handle on it or
+    # beside it. A cabinet's panel like it is a door hinged on a guess.
+    aabb = AABB(np.zeros(3), np.array([0.6, 0.65, 1.8]))
+    side = _part(0, [0.3, 0.0, 0.9], [0, -1, 0], (0.5, 0.75), area=30000)
+    side.mask = np.ones((4, 4), bool)
+    _, ans = _reason("fridge", [side], aabb)
+    a = ans.parts[0]
+    assert (a.label, a.motion, a.confidence) == ("body", "fixed", 0.5)
+    _, ans = _reason("cabinet", [side], AABB(np.zeros(3), np.array([0.6, 0.65, 1.8])))
+    assert (ans.parts[0].label, ans.parts[0].confidence) == ("door", 0.5)
+
+
+def test_part_labels_are_voted_by_confidence() -> None:
+    from physgraph_core.pipeline.articulation import PartTrack, majority_label
+
+    pv = _part(0, [0, 0, 0.5], [0, -1, 0], (0.5, 1.0))
+    door = PartObservation(pv, PartAnswer(0, "door", "revolute"), None, pv.points)
+    unsure = [PartObservation(pv, PartAnswer(0, "body", "fixed", confidence=0.4), None, pv.points)
+              for _ in range(2)]
+    assert majority_label(PartTrack([door, *unsure])) == "door"  # 1.0 against 0.8
+    assert majority_label(PartTrack([door, *unsure, *unsure])) == "body"  # against 1.6

@@ -287,12 +287,13 @@ def group_parts(observations: list[PartObservation], radius: float = 0.03,
 
 
 def majority_label(track: PartTrack) -> str:
-    """The most frequent part label over the track; ties go to the view that shows the
-    part largest in metres (the most complete view: a panel seen edge-on or half hidden
-    looks knob-sized in one key frame)."""
-    votes: dict[str, int] = {}
+    """The most voted part label over the track, each view counting its answer's
+    ``confidence``; ties go to the view that shows the part largest in metres (the most
+    complete view: a panel seen edge-on or half hidden looks knob-sized in one key
+    frame)."""
+    votes: dict[str, float] = {}
     for o in track.observations:
-        votes[o.answer.label] = votes.get(o.answer.label, 0) + 1
+        votes[o.answer.label] = votes.get(o.answer.label, 0.0) + o.answer.confidence
     top = max(votes.values())
     tied = [o for o in track.observations if votes[o.answer.label] == top]
     return max(tied, key=lambda o: max(o.view.extent_2d)).answer.label

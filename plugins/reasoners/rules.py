@@ -131,7 +131,8 @@ class RulesReasoner(Reasoner):
                 if part.index in sliding and kind != "drawer":
                     kind = "slide"
                 answer = self._front(view, part, handles, kind, knobs,
-                                     cat.get("front_prior", "drawer"), structure)
+                                     cat.get("front_prior", "drawer"), structure,
+                                     bool(cat.get("door_needs_cue")))
             elif label == "knob":
                 answer = PartAnswer(part.index, "knob", "revolute")
             elif label == "cap":
@@ -227,7 +228,7 @@ class RulesReasoner(Reasoner):
 
     def _front(self, view: ReasoningView, part: PartView, handles: list[PartView],
                kind: str = "auto", knobs: list[PartView] = (), prior: str = "drawer",
-               structure: list[PartView] = ()) -> PartAnswer:
+               structure: list[PartView] = (), needs_cue: bool = False) -> PartAnswer:
         """Door or drawer, from where its handle is and its shape; a category whose fronts
         slide (``fronts: "slide"``) has sliding doors, moving along the front's
         horizontal edge. A short front cut off by the image border or an occluder is
@@ -270,6 +271,8 @@ class RulesReasoner(Reasoner):
         if beside:
             return _door(part.index, _hinge(part, -float(np.sign(np.mean(beside))) * h_axis,
                                             part.normal))
+        if needs_cue and not cut:  # an appliance's door shows its handle or controls
+            return PartAnswer(part.index, "body", "fixed", confidence=self.cfg.guess_confidence)
         side = _contact_side(part, structure, h_axis)
         if side is not None:  # open part-way: hinged on the edge that meets the body
             return _door(part.index, _hinge(part, side * h_axis, part.normal))
