@@ -265,7 +265,8 @@ class RulesReasoner(Reasoner):
         elif short and (w >= 1.2 * h or offset is not None or cut):
             return PartAnswer(part.index, "drawer", "prismatic")
         # a tall front with no telling handle: hinged away from the controls beside it
-        # (a microwave's knobs), else on the side nearer the object's edge
+        # (a microwave's knobs); on a fridge, no handle means no door; else on the side
+        # edge that meets the body, else (a guess) on the side nearer the object's edge
         beside = [float((k.centroid - part.centroid) @ h_axis) / max(w, 1e-6) for k in knobs]
         beside = [b for b in beside if abs(b) > 0.5]
         if beside:
