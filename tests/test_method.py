@@ -115,6 +115,16 @@ def test_coverage_key_frames_add_the_views_that_show_unseen_surface() -> None:
         pick(2, "random")
 
 
+def test_surface_voxels_count_distinct_voxels_wherever_the_map_lies() -> None:
+    from physgraph_core.pipeline.keyframes import surface_voxels
+
+    cube = np.stack(np.meshgrid(*[np.arange(3) * 0.05 + 0.01] * 3, indexing="ij"), -1).reshape(-1, 3)
+    near = surface_voxels(np.r_[cube, cube + 0.001], 0.05)
+    assert len(near) == 27 and np.all(np.diff(near) > 0)
+    for origin in ([-3.0, 2.0, -0.5], [512_000.0, 5_400_000.0, 80.0]):  # a room; UTM metres
+        assert len(surface_voxels(cube + origin, 0.05)) == 27
+
+
 def test_objects_get_count_key_frames_while_the_map_keeps_its_candidates() -> None:
     """Reading the map selects key frames without losing candidates: frames that follow
     are still ranked against all of them."""

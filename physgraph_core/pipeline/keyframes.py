@@ -23,7 +23,7 @@ import numpy as np
 
 from .params import KEYFRAME_SELECTIONS, KeyframeParams
 
-_BIAS = 1 << 20  # voxel indices are packed into one int64: 21 bits per axis
+_MASK = (1 << 21) - 1  # voxel indices are packed into one int64: 21 bits per axis
 
 
 @dataclass(order=True)
@@ -42,11 +42,12 @@ class KeyframeCandidate:
 
 def surface_voxels(points: np.ndarray, size: float) -> np.ndarray:
     """The distinct ``size`` voxels that ``points`` (N, 3) occupy, each packed into one
-    int64 (sorted), so that views compare by set difference on small integer arrays."""
+    int64 (sorted), so that views compare by set difference on small integer arrays.
+    Each axis keeps its index modulo 2**21: voxels that far apart (105 km at 5 cm) share
+    a key, which no two views of one object can tell apart, and world coordinates of
+    any size (a map in UTM) pack without overflow."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    idx = np.floor(pts / size).astype(np.int64) + _BIAS
-    if len(idx) and (idx.min() < 0 or idx.max() >= 2 * _BIAS):
-        raise ValueError(f"points lie more than {_BIAS * size:.0f} m from the origin")
+    idx = np.floor(pts / size).astype(np.int64) & _MASK
     return np.unique((idx[:, 0] << 42) | (idx[:, 1] << 21) | idx[:, 2])
 
 
