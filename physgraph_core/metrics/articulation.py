@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 
 from ..pipeline.articulation import axis_angle, line_distance
-from ..types import ObjectNode, PartNode
 from ..point_sets import PointSets
+from ..types import ObjectNode, PartNode
 from .parts import PART_MATCH_M, PART_OVERLAP_MIN, PART_OVERLAP_RADIUS_M, match_parts
 
 OBSERVABLE_MIN_SHARE = 0.001  # of the image: a part shown smaller in every frame is unseen

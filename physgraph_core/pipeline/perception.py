@@ -215,25 +215,33 @@ class Perception:
                         g: Gaussians) -> None:
         if det.score < self.kf.min_score:
             return
-        self._push_keyframe(obj, KeyframeCandidate(
-            det.area, frame.index, det.score, det.mask, np.asarray(frame.pose),
-            surface_voxels(g.means, self.kf.coverage_voxel_m)))
+        cand = KeyframeCandidate(det.area, frame.index, det.score, det.mask,
+                                 np.asarray(frame.pose))
+        if self._push_keyframe(obj, cand) and self.kf.selection == "coverage":
+            # only a kept candidate's surface is ever compared
+            cand.voxels = surface_voxels(g.means, self.kf.coverage_voxel_m)
 
-    def _push_keyframe(self, obj: TrackedObject, cand: KeyframeCandidate) -> None:
+    def _push_keyframe(self, obj: TrackedObject, cand: KeyframeCandidate) -> bool:
         """Keep the ``candidates`` largest-mask detections (a min-heap by area) from views
         that differ (``min_view_change_m`` / ``_deg``): neighbouring frames of a scan show
-        the same parts from the same side, while other views show the parts one hides."""
+        the same parts from the same side, while other views show the parts one hides.
+        Whether ``cand`` was kept."""
         near = [k for k in obj.keyframes if self._same_view(k, cand)]
         if near:
-            if all(cand > k for k in near):  # a better view of the same moment
-                obj.keyframes = [k for k in obj.keyframes if all(k is not n for n in near)]
-                heapq.heapify(obj.keyframes)
-                heapq.heappush(obj.keyframes, cand)
-            return
+            if not all(cand > k for k in near):
+                return False
+            # a better view of the same moment
+            obj.keyframes = [k for k in obj.keyframes if all(k is not n for n in near)]
+            heapq.heapify(obj.keyframes)
+            heapq.heappush(obj.keyframes, cand)
+            return True
         if len(obj.keyframes) < max(self.kf.candidates, self.kf.count):
             heapq.heappush(obj.keyframes, cand)
-        elif cand > obj.keyframes[0]:
+            return True
+        if cand > obj.keyframes[0]:
             heapq.heapreplace(obj.keyframes, cand)
+            return True
+        return False
 
     def _same_view(self, a: KeyframeCandidate, b: KeyframeCandidate) -> bool:
         if a.pose is None or b.pose is None:

@@ -224,7 +224,7 @@ class RulesReasoner(Reasoner):
         if min(cover_w, cover_h) >= self.cfg.full_cover:
             return False
         return share < cat.get("front_share", self.cfg.max_front_share) \
-            or _handle_on(p, [h for h in handles if h.index != p.index]) is not None
+            or _handle_on(p, handles) is not None  # (a panel is never handle-shaped)
 
     def _front(self, view: ReasoningView, part: PartView, handles: list[PartView],
                kind: str = "auto", knobs: list[PartView] = (), prior: str = "drawer",
