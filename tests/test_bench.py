@@ -62,7 +62,8 @@ def test_suite_articulation_counts_every_ground_truth_joint_once() -> None:
     b = {"n_pred": 1, "n_gt": 1, "n_matched": 1, "n_type_correct": 0, "n_revolute_pairs": 3,
          "hinge_min_distance_m": 0.02, "orientation_error_deg": 8.0}
     p = pooled_articulation([a, b])
-    assert p["joint_type_accuracy"] == 3 / 5  # not the mean of 0.75 and 0.0
+    assert p["joint_type_accuracy"] == 3 / 4  # over Pred #, not the mean of 1.0 and 0.0
+    assert p["joint_type_recall"] == 3 / 5  # over Total #, not the mean of 0.75 and 0.0
     assert p["hinge_min_distance_m"] == (0.10 * 1 + 0.02 * 3) / 4
     assert p["orientation_error_deg"] == (2.0 * 3 + 8.0 * 1) / 4
     m = pooled_mass([{"alde": 1.0, "mnre": 0.5, "ade": 1, "ape": 1, "n_evaluated": 1},

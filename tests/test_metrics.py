@@ -232,16 +232,33 @@ def test_skew_hinge_at_90_degrees() -> None:
     assert a["orientation_error_deg"] == pytest.approx(90.0)
 
 
-def test_prismatic_has_orientation_error_only_and_unmatched_joints_count_wrong() -> None:
+def test_prismatic_has_orientation_error_only_and_missed_joints_lower_the_recall() -> None:
     # GT: a drawer sliding along -y and a door; pred: only the drawer, sliding along x
     # (same origin -> matched). OE = 90 deg; no revolute pair -> no MD;
-    # joint accuracy = 1 correct / 2 GT joints = 0.5
+    # joint accuracy = 1 correct / 1 predicted joint; recall = 1 / 2 GT joints
     a = _art_scene([prismatic((0, 0, 0), (0, -1, 0)), revolute((3, 3, 0), (0, 0, 1))],
                    [prismatic((0, 0, 0), (1, 0, 0))])
     assert a["orientation_error_deg"] == pytest.approx(90.0)
     assert a["hinge_min_distance_m"] is None
-    assert a["joint_type_accuracy"] == pytest.approx(0.5)
+    assert a["joint_type_accuracy"] == 1.0
+    assert a["joint_type_recall"] == pytest.approx(0.5)
     assert (a["n_gt"], a["n_pred"], a["n_matched"]) == (2, 1, 1)
+
+
+def test_a_joint_on_a_part_that_does_not_move_lowers_the_accuracy_not_the_recall() -> None:
+    # the paper's Joint Acc. is over Pred #: a side panel read as a door is a wrong joint
+    door = grid((0, -0.02, 0), (0.5, 0.0, 1.0), 0.02)
+    side = grid((0.6, -0.5, 0), (0.62, 0.0, 1.0), 0.02)
+    gt = SceneGraph([obj("1", "cabinet", parts=[
+        part("g0", "door", revolute((0, 0, 0), (0, 0, 1)), door),
+        part("g1", "body", None, side)])])
+    pred = SceneGraph([obj("1", "cabinet", parts=[
+        part("p0", "door", revolute((0, 0, 0), (0, 0, 1)), door),
+        part("p1", "door", revolute((0.6, 0, 0), (0, 0, 1)), side)])])
+    a = evaluate(pred, gt)["articulation"]
+    assert (a["n_pred"], a["n_matched"], a["n_type_correct"]) == (2, 1, 1)
+    assert a["joint_type_accuracy"] == pytest.approx(0.5)
+    assert a["joint_type_recall"] == 1.0
 
 
 def test_wrong_joint_type_is_matched_but_not_accurate() -> None:
@@ -288,7 +305,7 @@ def test_a_fixed_fragment_on_a_drawer_does_not_take_the_drawers_joint_match() ->
     assert m["articulation"]["joint_type_accuracy"] == 1.0
 
 
-def test_accuracy_over_observable_joints_leaves_out_parts_the_frames_never_showed() -> None:
+def test_recall_over_observable_joints_leaves_out_parts_the_frames_never_showed() -> None:
     # GT: g0 a door the frames show, g1 a knob seen twice at 100 px of 640 x 480, g2 a
     # drawer never seen; pred: g0 right, a wrong type on g2
     gt = SceneGraph([obj("1", "cabinet", parts=[
@@ -302,12 +319,13 @@ def test_accuracy_over_observable_joints_leaves_out_parts_the_frames_never_showe
     assert vis.observable() == {"g0"}
     assert vis.observable(min_share=0.0003, min_frames=2) == {"g0", "g1"}
     a = evaluate(pred, gt, gt_visibility=vis)["articulation"]
-    assert a["joint_type_accuracy"] == pytest.approx(1 / 3)
+    assert a["joint_type_accuracy"] == pytest.approx(1 / 2)
+    assert a["joint_type_recall"] == pytest.approx(1 / 3)
     assert (a["n_gt_observable"], a["n_type_correct_observable"]) == (1, 1)
-    assert a["joint_type_accuracy_observable"] == 1.0
+    assert a["joint_type_recall_observable"] == 1.0
     assert "n_gt_observable" not in evaluate(pred, gt)["articulation"]
     pooled = pool_metrics([{"articulation": a}, {"articulation": a}])["articulation"]
-    assert pooled["n_gt_observable"] == 2 and pooled["joint_type_accuracy_observable"] == 1.0
+    assert pooled["n_gt_observable"] == 2 and pooled["joint_type_recall_observable"] == 1.0
 
 
 def test_part_visibility_file_is_read_and_checked(tmp_path: Path) -> None:

@@ -67,7 +67,7 @@ def _physics_table(console: Any, result: dict[str, Any]) -> None:
         return
     t = Table(title=f"articulation and mass (part segmenter {result.get('part_segmenter')})")
     for col in ("detector", "objects / GT", "semantic mIoU %", "Pred # / Total #",
-                "joint type acc %", "acc observable %", "MD cm", "OE deg", "ALDE", "MnRE", "APE",
+                "joint type acc %", "type recall %", "recall observable %", "MD cm", "OE deg", "ALDE", "MnRE", "APE",
                 "reasoning ms/object"):
         t.add_column(col, justify="right")
     for det, d in rows:
@@ -75,7 +75,8 @@ def _physics_table(console: Any, result: dict[str, Any]) -> None:
         t.add_row(det, f"{d['objects']} / {d.get('objects_gt', '-')}",
                   _fmt(d.get("semantic_miou"), 100, 1), f"{a['n_pred']} / {a['n_gt']}",
                   _fmt(a["joint_type_accuracy"], 100, 1),
-                  _fmt(a.get("joint_type_accuracy_observable"), 100, 1),
+                  _fmt(a.get("joint_type_recall"), 100, 1),
+                  _fmt(a.get("joint_type_recall_observable"), 100, 1),
                   _fmt(a["hinge_min_distance_m"], 100),
                   _fmt(a["orientation_error_deg"]), _fmt(m.get("alde"), digits=3),
                   _fmt(m.get("mnre"), digits=3), _fmt(m.get("ape"), digits=3),

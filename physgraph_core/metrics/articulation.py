@@ -8,12 +8,16 @@ assigned the joints themselves by Hungarian on axis line distance. That cost is 
 measures, so it lowered MD by construction, and it paired a knob's axis with a door's
 hinge when the two skew lines passed near each other.)
 - Pred # / Total #: articulated parts predicted / in ground truth (whole scene);
-- joint-type accuracy: matched pairs with the same type over *all* ground-truth
-  articulated parts (an unmatched GT joint counts as wrong);
+- joint-type accuracy: matched pairs with the same type over the *predicted* joints
+  (Pred #): a joint on a part that is not articulated counts as wrong. This is the
+  paper's figure; every row of its table is an integer over its Pred # (URDFormer
+  55.33 % = 135/244, ours 96.04 % = 412/429) and none is one over its Total # (501);
+- joint-type recall: the same count over the GT joints (an unmatched GT joint counts
+  as wrong), what the precision-like figure above cannot show;
 - minimum distance (MD), revolute pairs only (a prismatic origin is arbitrary): the
   minimum distance between the predicted and GT joint lines, mean over pairs (m);
 - orientation error (OE), every matched pair: ``min angle(a, +-a_gt)``, mean (deg).
-- with the GT's part visibility, the same accuracy over the observable GT joints only
+- with the GT's part visibility, the same recall over the observable GT joints only
   (``PartVisibility.observable``): a door the camera never saw is a miss no reasoning
   can mend, and this figure says how much of the gap that is.
 """
@@ -105,7 +109,7 @@ def articulation_metrics(pred_objects: list[ObjectNode], gt_objects: list[Object
                          rule: PartMatchRule = PartMatchRule(),
                          ) -> tuple[dict[str, Any], list[JointMatch]]:
     """The ``articulation`` section and the joint pairs it was computed on; with
-    ``observable`` (GT part ids the frames show) also the counts over those."""
+    ``observable`` (GT part ids the frames show) also the recall over those."""
     n_gt = sum(1 for o in gt_objects for p in o.parts if p.joint is not None)
     n_pred = sum(1 for o in pred_objects for p in o.parts if p.joint is not None)
     correct, dists, angles = 0, [], []
@@ -129,14 +133,15 @@ def articulation_metrics(pred_objects: list[ObjectNode], gt_objects: list[Object
         n_seen = sum(1 for o in gt_objects for p in o.parts
                      if p.joint is not None and p.id in observable)
         seen = {"n_gt_observable": n_seen, "n_type_correct_observable": correct_seen,
-                "joint_type_accuracy_observable": correct_seen / n_seen if n_seen else None}
+                "joint_type_recall_observable": correct_seen / n_seen if n_seen else None}
     return {
         "n_pred": n_pred,
         "n_gt": n_gt,
         "n_matched": len(matches),
         "n_type_correct": correct,
         "n_revolute_pairs": len(dists),
-        "joint_type_accuracy": correct / n_gt if n_gt else None,
+        "joint_type_accuracy": correct / n_pred if n_pred else None,
+        "joint_type_recall": correct / n_gt if n_gt else None,
         "hinge_min_distance_m": float(np.mean(dists)) if dists else None,
         "orientation_error_deg": float(np.mean(angles)) if angles else None,
         **seen,

@@ -22,14 +22,18 @@ def _weighted(rows: list[dict[str, Any]], key: str, weight: str) -> float | None
 
 
 def pooled_articulation(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """The suite's articulation table: every GT joint of every scene counts once (type
-    accuracy over all GT joints; MD over all revolute pairs; OE over all matched pairs)."""
+    """The suite's articulation table: every joint of every scene counts once (type
+    accuracy over all predicted joints, recall over all GT joints; MD over all revolute
+    pairs; OE over all matched pairs)."""
     n_gt = sum(r["n_gt"] for r in rows)
+    n_pred = sum(r["n_pred"] for r in rows)
+    correct = sum(r.get("n_type_correct", 0) for r in rows)
     return {
-        "n_pred": sum(r["n_pred"] for r in rows), "n_gt": n_gt,
+        "n_pred": n_pred, "n_gt": n_gt,
         "n_matched": sum(r["n_matched"] for r in rows),
-        "joint_type_accuracy": sum(r.get("n_type_correct", 0) for r in rows) / n_gt
-        if n_gt else None,
+        "n_type_correct": correct,
+        "joint_type_accuracy": correct / n_pred if n_pred else None,
+        "joint_type_recall": correct / n_gt if n_gt else None,
         "hinge_min_distance_m": _weighted(rows, "hinge_min_distance_m", "n_revolute_pairs"),
         "orientation_error_deg": _weighted(rows, "orientation_error_deg", "n_matched"),
         **_pooled_observable(rows),
@@ -37,13 +41,13 @@ def pooled_articulation(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _pooled_observable(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Accuracy over the observable GT joints, when every scene has part visibility."""
+    """Recall over the observable GT joints, when every scene has part visibility."""
     if not rows or any("n_gt_observable" not in r for r in rows):
         return {}
     n = sum(r["n_gt_observable"] for r in rows)
     correct = sum(r["n_type_correct_observable"] for r in rows)
     return {"n_gt_observable": n, "n_type_correct_observable": correct,
-            "joint_type_accuracy_observable": correct / n if n else None}
+            "joint_type_recall_observable": correct / n if n else None}
 
 
 def pooled_recall(rows: list[dict[str, Any]]) -> dict[str, Any]:
