@@ -5,7 +5,8 @@ about 25 s. ``perceive`` maps each scene once (oracle detector by default) and p
 its tracked objects; ``reason`` reruns part segmentation, the reasoner and the joint
 aggregation on them, scores the suite's articulation and mass as ``physgraph bench``
 pools them (its figures equal the bench's on the same code), and lists every GT joint
-that is missed, of the wrong type or more than 10 degrees off.
+that is missed, of the wrong type or more than 10 degrees off, and every predicted joint
+that matches no GT joint (the paper's accuracy is over the predicted joints).
 
     python scripts/reasoning_dev.py perceive DATA/full CACHE
     python scripts/reasoning_dev.py reason DATA/full CACHE --part-segmenter oracle --out r.json
@@ -23,12 +24,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from physgraph_core.benchmark import _components
 from physgraph_core.metrics.articulation import articulation_metrics, joint_pairs
 from physgraph_core.metrics.files import load_ground_truth
 from physgraph_core.metrics.mass import mass_metrics
 from physgraph_core.metrics.objects import OBJECT_IOU_MIN, match_objects
+from physgraph_core.metrics.parts import PART_OVERLAP_RADIUS_M, overlap_fraction
 from physgraph_core.metrics.pooled import pooled_articulation
 from physgraph_core.pipeline.articulation import axis_angle
 from physgraph_core.pipeline.params import PipelineParams
@@ -85,10 +88,37 @@ def _joint_records(scene: str, pairs: list[tuple[Any, Any]], gt_points: Any
     return out
 
 
+def _false_joints(scene: str, objs: list[Any], pairs: list[tuple[Any, Any]], gt_points: Any
+                  ) -> list[dict[str, Any]]:
+    """One record per predicted joint that matches no GT joint (what lowers the paper's
+    accuracy), with the GT part most of its points lie on (2 cm overlap)."""
+    out = []
+    for po in objs:
+        go = next((g for p, g in pairs if p is po), None)
+        got = set() if go is None else {m.pred for m in joint_pairs(po, go, None, gt_points)}
+        trees = {} if go is None else {g.id: cKDTree(gt_points.parts[g.id]) for g in go.parts
+                                       if g.id in gt_points.parts}
+        labels = {} if go is None else {g.id: g.label for g in go.parts}
+        for p in po.parts:
+            if p.joint is None or p.id in got:
+                continue
+            r: dict[str, Any] = {"scene": scene, "object": po.label, "pred": p.id,
+                                 "pred_label": p.label, "pred_type": p.joint.type}
+            if go is None:
+                r["on"] = "no matched object"
+            elif p.points is not None and len(p.points) and trees:
+                pts = np.asarray(p.points, float).reshape(-1, 3)
+                share, gid = max((overlap_fraction(pts, t, PART_OVERLAP_RADIUS_M), gid)
+                                 for gid, t in trees.items())
+                r["on"] = f"{gid} {labels[gid]} ({share:.2f})"
+            out.append(r)
+    return out
+
+
 def reason(suite: Path, cache: Path, part_segmenter: str, detector: str) -> dict[str, Any]:
     comps = _components(detector, part_segmenter)
     mass = PipelineParams().mass
-    rows, records, pairs_all = [], [], []
+    rows, records, false, pairs_all = [], [], [], []
     t0 = time.perf_counter()
     for pk in sorted(cache.glob("*.pkl")):
         d = suite / pk.stem
@@ -105,9 +135,11 @@ def reason(suite: Path, cache: Path, part_segmenter: str, detector: str) -> dict
         art, _ = articulation_metrics(objs, gt.objects, pairs, None, truth.points, seen)
         rows.append(art)
         records += _joint_records(d.name, pairs, truth.points)
+        false += _false_joints(d.name, objs, pairs, truth.points)
         pairs_all += pairs
     return {"articulation": pooled_articulation(rows), "mass": mass_metrics(pairs_all),
-            "reasoning_s": round(time.perf_counter() - t0, 1), "joints": records}
+            "reasoning_s": round(time.perf_counter() - t0, 1), "joints": records,
+            "false_joints": false}
 
 
 def main() -> None:
@@ -132,6 +164,9 @@ def main() -> None:
                     f"-> {r['pred']} {r['pred_label']} {r['pred_type']} "
                     f"{r['oe_deg']:.0f} deg, {r['cost_m']:.2f} m")
             print(f"  {r['scene']} {r['object']} {r['gt']} {r['gt_label']} {r['gt_type']} {what}")
+    for r in result["false_joints"]:
+        print(f"  false: {r['scene']} {r['object']} {r['pred']} {r['pred_label']} "
+              f"{r['pred_type']} on {r.get('on', '-')}")
     if args.out is not None:
         args.out.write_text(json.dumps(result, indent=1), encoding="utf-8")
 

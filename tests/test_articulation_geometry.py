@@ -310,8 +310,10 @@ def test_a_panel_carrying_a_handle_is_a_front_however_much_of_its_face_it_covers
     handle = _part(2, [0.05, -0.04, 0.8], [0, -1, 0], (0.02, 0.3), area=500)
     handle.mask = np.zeros((4, 4), bool)
     handle.mask[1:3, 0] = True
-    lower.mask = np.ones((4, 4), bool)
-    upper.mask = np.ones((4, 4), bool)
+    lower.mask = np.zeros((4, 4), bool)
+    lower.mask[1:, :] = True
+    upper.mask = np.zeros((4, 4), bool)
+    upper.mask[0, :] = True
     _, ans = _reason("fridge", [lower, upper, handle], aabb)
     by = {a.part_index: a for a in ans.parts}
     assert (by[0].label, by[0].motion) == ("door", "revolute")
@@ -373,12 +375,75 @@ def test_a_fridge_panel_with_no_handle_is_its_body_at_half_a_vote() -> None:
     # beside it. A cabinet's panel like it is a door hinged on a guess.
     aabb = AABB(np.zeros(3), np.array([0.6, 0.65, 1.8]))
     side = _part(0, [0.3, 0.0, 0.9], [0, -1, 0], (0.5, 0.75), area=30000)
-    side.mask = np.ones((4, 4), bool)
-    _, ans = _reason("fridge", [side], aabb)
+    side.mask = np.zeros((4, 4), bool)
+    side.mask[1:, :] = True
+    top = _part(1, [0.3, 0.3, 1.8], [0, 0, 1], (0.6, 0.6), area=10000)
+    top.mask = ~side.mask
+    _, ans = _reason("fridge", [side, top], aabb)
     a = ans.parts[0]
     assert (a.label, a.motion, a.confidence) == ("body", "fixed", 0.5)
-    _, ans = _reason("cabinet", [side], AABB(np.zeros(3), np.array([0.6, 0.65, 1.8])))
+    _, ans = _reason("cabinet", [side, top], AABB(np.zeros(3), np.array([0.6, 0.65, 1.8])))
     assert (ans.parts[0].label, ans.parts[0].confidence) == ("door", 0.5)
+
+
+def test_a_panel_that_is_all_the_view_shows_of_the_object_is_its_side_or_back() -> None:
+    # a microwave seen from behind, cut by the image border: one flat upright face
+    aabb = AABB(np.zeros(3), np.array([0.5, 0.4, 0.3]))
+    back = _part(0, [0.25, 0.0, 0.15], [0, -1, 0], (0.3, 0.29), area=16)
+    back.mask = np.ones((4, 4), bool)
+    _, ans = _reason("microwave", [back], aabb)
+    assert ans.parts[0].motion == "fixed"
+    # the same face beside the rest of the object (a quarter of the mask) is a door
+    back.mask = np.zeros((4, 4), bool)
+    back.mask[:, :3] = True
+    rest = _part(1, [0.45, 0.0, 0.15], [0, -1, 0], (0.1, 0.29), area=4)
+    rest.mask = ~back.mask
+    _, ans = _reason("microwave", [back, rest], aabb)
+    assert {a.part_index: a for a in ans.parts}[0].label == "door"
+    # a door leaf is the whole object: still a door
+    leaf = _part(0, [0.45, 0.0, 1.0], [0, -1, 0], (0.9, 2.0), area=16)
+    leaf.mask = np.ones((4, 4), bool)
+    _, ans = _reason("door", [leaf], AABB(np.zeros(3), np.array([0.9, 0.05, 2.0])))
+    assert ans.parts[0].label == "door"
+
+
+def test_a_tall_front_reaching_deep_behind_its_plane_is_the_body_seen_through_an_opening() -> None:
+    # a fridge with its door open: the body's mask is its front frame and, 0.6 m behind,
+    # its inner back wall; a door leaf with bins on it stays within 0.15 m of its plane
+    aabb = AABB(np.zeros(3), np.array([0.7, 0.7, 1.5]))
+    frame_pts = _grid((0.0, 0.0, 0.0), (0.7, 0.0, 1.5), 0.05)
+    back_pts = _grid((0.05, 0.6, 0.05), (0.65, 0.6, 1.45), 0.05)
+    inside = _part(0, [0.35, 0.3, 0.75], [0, -1, 0], (0.5, 1.1), area=30000)
+    inside.points = np.r_[frame_pts, back_pts]
+    inside.centroid = inside.points.mean(0)
+    inside.mask = np.zeros((4, 4), bool)
+    inside.mask[:, 1:] = True
+    handle = _part(1, [0.05, -0.04, 0.9], [0, -1, 0], (0.02, 0.3), area=300)
+    handle.mask = np.zeros((4, 4), bool)
+    handle.mask[1:3, 1] = True
+    _, ans = _reason("fridge", [inside, handle], aabb)
+    assert {a.part_index: a for a in ans.parts}[0].motion == "fixed"
+    bins = _grid((0.1, 0.0, 0.2), (0.6, 0.12, 1.3), 0.05)  # 12 cm deep bins on the leaf
+    inside.points = np.r_[frame_pts, bins]
+    inside.centroid = inside.points.mean(0)
+    _, ans = _reason("fridge", [inside, handle], aabb)
+    assert {a.part_index: a for a in ans.parts}[0].label == "door"
+
+
+def test_a_worktop_is_the_top_even_when_its_mask_holds_the_front_panel_below() -> None:
+    # a counter's body mask: its worktop (the main plane) and the front panel under it,
+    # so its centroid sits low; a faucet raises the object's box 0.3 m over the worktop
+    aabb = AABB(np.zeros(3), np.array([1.4, 0.6, 1.2]))
+    work = _grid((0.0, 0.0, 0.9), (1.4, 0.6, 0.9), 0.04)
+    panel = _grid((0.0, 0.0, 0.1), (1.4, 0.0, 0.85), 0.1)
+    body = _part(0, [0.7, 0.2, 0.7], [0, 0, 1], (1.4, 0.6),
+                 [[0, 0, 0.9], [1.4, 0, 0.9], [1.4, 0.6, 0.9], [0, 0.6, 0.9]], area=50000)
+    body.points = np.r_[work, panel]
+    body.centroid = body.points.mean(0)
+    body.plane_share = 0.6
+    assert body.centroid[2] < 1.2 - 0.25 * 1.2  # under the worktop band by its centroid
+    _, ans = _reason("cabinet", [body], aabb)
+    assert (ans.parts[0].label, ans.parts[0].motion) == ("top", "fixed")
 
 
 def test_part_labels_are_voted_by_confidence() -> None:

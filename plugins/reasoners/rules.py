@@ -42,6 +42,8 @@ class RulesReasonerConfig(PluginConfig):
     drawer_max_plane_share: float = 0.85  # an open drawer's floor comes with its walls
     worktop_band: float = 0.25  # the largest level patch in this top share is the top
     guess_confidence: float = 0.5  # vote of a door hinged on its nearer edge for want of a cue
+    leaf_max_depth: float = 0.2  # m: a door leaf's points (panel, bins, handle) lie this deep
+    whole_view_share: float = 0.9  # a patch this much of the object's mask is all it shows
 
 
 def load_knowledge_base() -> dict[str, Any]:
@@ -167,7 +169,7 @@ class RulesReasoner(Reasoner):
         # the largest level patch high on the object is its top, not an open drawer's
         # floor, even below a higher backsplash or sink
         high = [p for p in view.parts if abs(p.normal @ up) > c.level_cos
-                and float(p.centroid @ up) > hi - c.worktop_band * max(hi - lo, 1e-6)]
+                and _level_height(p, up) > hi - c.worktop_band * max(hi - lo, 1e-6)]
         top_patch = max(high, key=lambda p: p.area_px) if high else None
         worktop = top_patch.index if top_patch is not None else None
         handle_shaped = [p for p in view.parts if self._handle_shaped(p)]
@@ -223,6 +225,9 @@ class RulesReasoner(Reasoner):
         share, cover_w, cover_h = _face_cover(p, view)
         if min(cover_w, cover_h) >= self.cfg.full_cover:
             return False
+        if np.count_nonzero(p.mask) >= self.cfg.whole_view_share * max(
+                int(np.count_nonzero(view.object_mask)), 1):
+            return False  # the object seen from its side or back shows one face, no front
         return share < cat.get("front_share", self.cfg.max_front_share) \
             or _handle_on(p, handles) is not None  # (a panel is never handle-shaped)
 
@@ -243,6 +248,10 @@ class RulesReasoner(Reasoner):
                               "prismatic" if short else "fixed")
         if kind == "slide":
             return PartAnswer(part.index, "door", "prismatic", slide_edge=_edge_along(part, h_axis))
+        if not short and _depth(part) > self.cfg.leaf_max_depth:
+            # a door is a leaf; a tall mask reaching far behind its own plane is the body
+            # seen into through an open front (its frame, inner walls and back)
+            return PartAnswer(part.index, "body", "fixed")
         if kind == "drop":  # an oven door: hinged along its bottom edge, opening down
             down = -(up - (up @ part.normal) * part.normal)
             if np.linalg.norm(down) < 0.3:  # open flat: the hinge is the edge at the body
@@ -328,6 +337,17 @@ def _is_panel(p: PartView) -> bool:
     if min(w, h) < 0.08 or max(w, h) < 0.15 or max(w, h) / max(min(w, h), 1e-6) > 6:
         return False
     return len(p.vertices_2d) <= 8
+
+
+def _depth(p: PartView) -> float:
+    """How far the part's points reach along its normal (5th to 95th percentile, m): a
+    panel's thickness, or a drawer's box, or the inside of a body seen through its
+    opening."""
+    if p.points is None or len(p.points) < 10:
+        return 0.0
+    d = (np.asarray(p.points, np.float64) - p.centroid) @ p.normal
+    lo, hi = np.percentile(d, [5.0, 95.0])
+    return float(hi - lo)
 
 
 def _face_cover(p: PartView, view: ReasoningView) -> tuple[float, float, float]:
@@ -530,6 +550,17 @@ def _in_front_of(p: PartView, top: PartView | None, facing: np.ndarray,
     if top is None or top.points is None or not len(top.points):
         return False
     return float(p.centroid @ facing) > float(np.percentile(top.points @ facing, 98)) + margin
+
+
+def _level_height(p: PartView, up: np.ndarray, bin_m: float = 0.01) -> float:
+    """Height of a level patch's main plane: the commonest height of its points (a body
+    mask whose main plane is the worktop also holds the front panel below it, which
+    pulls its centroid down)."""
+    if p.points is None or len(p.points) < 10:
+        return float(p.centroid @ up)
+    h = np.asarray(p.points, np.float64) @ up
+    k = np.floor((h - h.min()) / bin_m).astype(np.int64)
+    return float(h.min() + (np.bincount(k).argmax() + 0.5) * bin_m)
 
 
 def _below_top(p: PartView, up: np.ndarray, top: float, margin: float = 0.03) -> bool:
