@@ -169,6 +169,21 @@ def test_part_tracks_keep_a_handle_off_its_door_and_a_top_off_the_front_it_meets
     assert len(group_parts([door, top])) == 2
 
 
+def test_a_strip_of_a_door_cut_off_by_the_border_joins_the_door_not_its_neighbour() -> None:
+    door_pts = _grid((0.0, 0.0, 0.0), (0.5, 0.0, 1.2), 0.02)
+    door = _obs(0, "door", [0, -1, 0], (0.5, 1.2), door_pts, 50000)
+    # the same door in another key frame, only a 10 cm strip of it inside the image:
+    # over three times smaller, under the same label, every point on the door
+    strip = _obs(1, "door", [0, -1, 0], (0.1, 0.5), door_pts[door_pts[:, 0] <= 0.1][::2], 3000)
+    assert len(group_parts([door, strip])) == 1
+    # a neighbouring leaf's strip beside the door's edge is not the door
+    beside = _obs(2, "door", [0, -1, 0], (0.1, 0.5), _grid((0.51, 0.0, 0.0), (0.61, 0.0, 0.5)), 3000)
+    assert len(group_parts([door, beside])) == 2
+    # nor is a patch that size under another label (a knob on the door)
+    knob = _obs(3, "knob", [0, -1, 0], (0.1, 0.1), door_pts[door_pts[:, 0] <= 0.1][:30], 300)
+    assert len(group_parts([door, knob])) == 2
+
+
 def _frame(depth: np.ndarray) -> Frame:
     H, W = depth.shape
     pose = np.eye(4)

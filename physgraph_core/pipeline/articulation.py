@@ -242,7 +242,7 @@ def overlap_fraction(points: np.ndarray, tree: cKDTree, radius: float) -> float:
 
 def group_parts(observations: list[PartObservation], radius: float = 0.03,
                 min_overlap: float = 0.3, max_size_ratio: float = 3.0,
-                max_turn_cos: float = 0.5) -> list[PartTrack]:
+                max_turn_cos: float = 0.5, strip_overlap: float = 0.8) -> list[PartTrack]:
     """Match part observations across key frames by the overlap of their 3D points.
 
     Labels may differ between views (a door read as a drawer where its handle was hidden):
@@ -252,7 +252,10 @@ def group_parts(observations: list[PartObservation], radius: float = 0.03,
     is near the panel), and four knobs seen in three views would outvote the panel.
     Neither is a patch facing another way (over 60 degrees) under another label: the
     top and the front it meets at an edge. (One label may show two faces: a drawer
-    seen from the front and, open, from above.)
+    seen from the front and, open, from above.) Under the track's own label, a patch
+    of another size joins when ``strip_overlap`` of its points lie on the track: a
+    strip of a door cut off by the image border is that door, not a second one (a
+    neighbouring front's strip touches the track only along their shared edge).
     """
     tracks: list[PartTrack] = []
     trees: list[cKDTree] = []
@@ -267,13 +270,16 @@ def group_parts(observations: list[PartObservation], radius: float = 0.03,
                 best = k
                 break
             size = patch_size(obs.view)
-            if max(size, t.size) > max_size_ratio * min(size, t.size):
-                continue
             first = t.observations[0]
-            if first.answer.label != obs.answer.label \
-                    and abs(float(first.view.normal @ obs.view.normal)) < max_turn_cos:
+            same = first.answer.label == obs.answer.label
+            ratio = max(size, t.size) > max_size_ratio * min(size, t.size)
+            if ratio and not same:
+                continue
+            if not same and abs(float(first.view.normal @ obs.view.normal)) < max_turn_cos:
                 continue  # a door seen edge-on against the top it touches
             ov = overlap_fraction(obs.points, trees[k], radius)
+            if ratio and ov < strip_overlap:
+                continue
             if ov > best_overlap:
                 best, best_overlap = k, ov
         if best is None:
