@@ -250,6 +250,22 @@ def test_chest_of_drawers_fronts_are_drawers_and_its_tall_side_is_body() -> None
     assert {a.part_index: a for a in ans.parts}[1].label == "door"
 
 
+def test_a_short_patch_turned_across_the_fronts_is_a_drawer_wall_not_a_drawer() -> None:
+    # two drawer fronts facing -y; the side wall of the upper one, pulled out, faces +x
+    aabb = AABB(np.array([0.0, -0.4, 0.0]), np.array([0.8, 0.45, 1.0]))
+    fronts = [_part(i, [0.4, 0.0, 0.85 - 0.25 * i], [0, -1, 0], (0.7, 0.2), area=6000)
+              for i in (0, 1)]
+    wall = _part(2, [0.75, -0.2, 0.85], [1, 0, 0], (0.38, 0.16), area=3000)
+    for label in ("drawer_cabinet", "cabinet"):
+        _, ans = _reason(label, [*fronts, wall], aabb)
+        by = {a.part_index: a for a in ans.parts}
+        assert [by[i].motion for i in (0, 1)] == ["prismatic", "prismatic"], label
+        assert by[2].motion == "fixed", label
+    # with no front beside it to say which way the object faces, it is still a drawer
+    _, ans = _reason("drawer_cabinet", [wall], aabb)
+    assert ans.parts[0].motion == "prismatic"
+
+
 def test_a_flat_level_board_below_the_top_is_a_shelf_and_one_with_walls_an_open_drawer() -> None:
     aabb = AABB(np.zeros(3), np.array([0.8, 0.45, 0.9]))
     front = _part(0, [0.4, 0.0, 0.45], [0, -1, 0], (0.8, 0.9), area=20000)

@@ -44,6 +44,7 @@ class RulesReasonerConfig(PluginConfig):
     guess_confidence: float = 0.5  # vote of a door hinged on its nearer edge for want of a cue
     leaf_max_depth: float = 0.2  # m: a door leaf's points (panel, bins, handle) lie this deep
     whole_view_share: float = 0.9  # a patch this much of the object's mask is all it shows
+    drawer_turn_cos: float = 0.5  # a short patch turned further from the fronts is a wall
 
 
 def load_knowledge_base() -> dict[str, Any]:
@@ -125,6 +126,8 @@ class RulesReasoner(Reasoner):
         sliding = _sliding_pairs([p for p in view.parts if labels[p.index] == "front"
                                   and p.extent_2d[1] >= tall],
                                  up)  # drawers are short; sliding doors are not
+        fronts_face = _shared_facing([p for p in view.parts if labels[p.index] == "front"
+                                      and p.extent_2d[1] < tall])
         for part in view.parts:
             label = labels[part.index]
             answer = PartAnswer(part.index, label, "fixed")
@@ -134,7 +137,7 @@ class RulesReasoner(Reasoner):
                     kind = "slide"
                 answer = self._front(view, part, handles, kind, knobs,
                                      cat.get("front_prior", "drawer"), structure,
-                                     bool(cat.get("door_needs_cue")))
+                                     bool(cat.get("door_needs_cue")), fronts_face)
             elif label == "knob":
                 answer = PartAnswer(part.index, "knob", "revolute")
             elif label == "cap":
@@ -233,7 +236,8 @@ class RulesReasoner(Reasoner):
 
     def _front(self, view: ReasoningView, part: PartView, handles: list[PartView],
                kind: str = "auto", knobs: list[PartView] = (), prior: str = "drawer",
-               structure: list[PartView] = (), needs_cue: bool = False) -> PartAnswer:
+               structure: list[PartView] = (), needs_cue: bool = False,
+               fronts_face: np.ndarray | None = None) -> PartAnswer:
         """Door or drawer, from where its handle is and its shape; a category whose fronts
         slide (``fronts: "slide"``) has sliding doors, moving along the front's
         horizontal edge. A short front cut off by the image border or an occluder is
@@ -242,10 +246,15 @@ class RulesReasoner(Reasoner):
         w, h = part.extent_2d
         up = view.up / np.linalg.norm(view.up)
         short = h < self.cfg.drawer_height_share * _object_height(view)  # drawers are short
+        # a drawer slides along the way the object faces: a short patch turned across
+        # it is the side wall of a drawer pulled out, or of the carcass
+        sideways = fronts_face is not None \
+            and abs(float(part.normal @ fronts_face)) < self.cfg.drawer_turn_cos
         if kind == "drawer":  # a chest of drawers: every front slides out; a tall panel
             #                   is its side
-            return PartAnswer(part.index, "drawer" if short else "body",
-                              "prismatic" if short else "fixed")
+            drawer = short and not sideways
+            return PartAnswer(part.index, "drawer" if drawer else "body",
+                              "prismatic" if drawer else "fixed")
         if kind == "slide":
             return PartAnswer(part.index, "door", "prismatic", slide_edge=_edge_along(part, h_axis))
         if not short and _depth(part) > self.cfg.leaf_max_depth:
@@ -272,6 +281,8 @@ class RulesReasoner(Reasoner):
         if cut and prior == "door":
             pass  # a door's slice: hinged as below
         elif short and (w >= 1.2 * h or offset is not None or cut):
+            if sideways and offset is None:
+                return PartAnswer(part.index, "body", "fixed")
             return PartAnswer(part.index, "drawer", "prismatic")
         # a tall front with no telling handle: hinged away from the controls beside it
         # (a microwave's knobs); on a fridge, no handle means no door; else on the side
@@ -541,6 +552,17 @@ def _front_normal(view: ReasoningView, up: np.ndarray) -> np.ndarray:
         n = view.frame.pose[:3, 3] - view.object_aabb.center
     n = n - (n @ up) * up
     return n / max(float(np.linalg.norm(n)), 1e-9)
+
+
+def _shared_facing(fronts: list[PartView], cos: float = 0.9) -> np.ndarray | None:
+    """The way most of the short fronts' area faces (either sense): a carcass's drawer
+    fronts share it; a drawer pulled out adds side walls, smaller, turned across it."""
+    if not fronts:
+        return None
+    area = np.array([p.extent_2d[0] * p.extent_2d[1] for p in fronts])
+    normals = np.array([p.normal for p in fronts], np.float64)
+    support = (np.abs(normals @ normals.T) > cos).astype(np.float64) @ area
+    return normals[int(np.argmax(support))]
 
 
 def _in_front_of(p: PartView, top: PartView | None, facing: np.ndarray,
