@@ -141,6 +141,17 @@ def test_two_fronts_a_finger_apart_in_depth_are_sliding_doors_flush_ones_hinged(
     assert [a.motion for a in ans.parts[1:]] == ["prismatic", "prismatic"]
     _, ans = _reason("cabinet", [body, door(1, 0.0, -0.02), door(2, 0.8, -0.02)], aabb)
     assert [a.motion for a in ans.parts[1:]] == ["revolute", "revolute"]
+    # a microwave's door stands proud of its control panel, and never slides
+    # (``sliding: false``); the same pair on a cabinet is a sliding pair
+    m_aabb = AABB(np.zeros(3), np.array([0.5, 0.4, 0.3]))
+    m_door = _part(1, [0.18, -0.03, 0.15], [0, -1, 0], (0.35, 0.28),
+                   [[0.0, -0.03, 0.01], [0.35, -0.03, 0.01], [0.35, -0.03, 0.29], [0.0, -0.03, 0.29]],
+                   area=6000)
+    panel = _part(2, [0.43, -0.005, 0.15], [0, -1, 0], (0.13, 0.28), area=2000)
+    _, ans = _reason("microwave", [m_door, panel], m_aabb)
+    assert "prismatic" not in [a.motion for a in ans.parts]
+    _, ans = _reason("cabinet", [m_door, panel], m_aabb)
+    assert [a.motion for a in ans.parts] == ["prismatic", "prismatic"]
 
 
 def test_a_microwave_door_spanning_most_of_its_front_is_a_door_not_the_body() -> None:

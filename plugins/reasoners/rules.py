@@ -133,7 +133,7 @@ class RulesReasoner(Reasoner):
             answer = PartAnswer(part.index, label, "fixed")
             if label == "front":
                 kind = cat.get("fronts", "auto")
-                if part.index in sliding and kind != "drawer":
+                if part.index in sliding and kind == "auto" and cat.get("sliding", True):
                     kind = "slide"
                 answer = self._front(view, part, handles, kind, knobs,
                                      cat.get("front_prior", "drawer"), structure,
