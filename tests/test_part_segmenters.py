@@ -34,6 +34,29 @@ def _frame(h: int = 120, w: int = 160, *, index: int = 0, instances=None, parts=
                  pose=synthetic_pose(), source=source, gt_instances=instances, gt_parts=parts)
 
 
+# --- geometric ----------------------------------------------------------------------------
+
+
+def test_geometric_parts_do_not_join_through_the_gap_a_crease_leaves_at_the_outline():
+    # a ridge: two faces tilted 40 degrees either way (a drawer front under the top),
+    # one colour. Normals are undefined on the mask's outline, so the crease edge stops
+    # one pixel short of it on both sides and the faces would join round its ends
+    h, w = 120, 120
+    K = synthetic_intrinsics(w, h)
+    rows = np.arange(h)[:, None] * np.ones((1, w))
+    depth = 2.0 + np.abs(rows - 60) * (2.0 / K.fy) * np.tan(np.radians(40.0))
+    frame = Frame(index=0, rgb=np.full((h, w, 3), 150, np.uint8),
+                  depth=depth.astype(np.float32), intrinsics=K, pose=synthetic_pose())
+    mask = np.zeros((h, w), bool)
+    mask[10:-10, 10:-10] = True
+    reg = load_registry()
+    faces = reg.create("part_segmenter", {"name": "geometric"}).segment(frame, mask)
+    assert sorted(int(f.sum()) for f in faces) == [4800, 4901]  # the ridge rows join neither
+    assert all(not (f[:59].any() and f[62:].any()) for f in faces)  # one side each
+    leaky = reg.create("part_segmenter", {"name": "geometric", "close_edges_px": 0})
+    assert len(leaky.segment(frame, mask)) == 1
+
+
 # --- oracle -------------------------------------------------------------------------------
 
 
