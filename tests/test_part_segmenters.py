@@ -57,6 +57,23 @@ def test_geometric_parts_do_not_join_through_the_gap_a_crease_leaves_at_the_outl
     assert len(leaky.segment(frame, mask)) == 1
 
 
+def test_geometric_closing_keeps_a_thin_handle_on_its_door():
+    # a 3 px bar of another colour on a flat door: closing widens creases, not colour
+    # edges, which would swallow the bar
+    h, w = 60, 60
+    rgb = np.full((h, w, 3), (150, 110, 70), np.uint8)
+    rgb[15:45, 30:33] = (40, 40, 160)
+    frame = Frame(index=0, rgb=rgb, depth=np.full((h, w), 2.0, np.float32),
+                  intrinsics=synthetic_intrinsics(w, h), pose=synthetic_pose())
+    mask = np.zeros((h, w), bool)
+    mask[5:-5, 5:-5] = True
+    parts = load_registry().create("part_segmenter", {"name": "geometric"}).segment(frame, mask)
+    bar = np.zeros((h, w), bool)
+    bar[15:45, 30:33] = True
+    assert len(parts) == 2
+    assert any((p & bar).sum() >= 0.5 * bar.sum() and (p & ~bar).sum() < 10 for p in parts)
+
+
 # --- oracle -------------------------------------------------------------------------------
 
 
