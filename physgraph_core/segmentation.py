@@ -27,17 +27,21 @@ def _shifted(a: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def edge_pixels(mask: np.ndarray, depth: np.ndarray, chroma: np.ndarray, bright: np.ndarray,
-                depth_edge: float, color_edge: float, normals: np.ndarray | None = None,
-                crease_cos: float = -1.0) -> np.ndarray:
-    """Pixels of ``mask`` with an edge to their right or lower neighbour."""
+                depth_edge: float | None, color_edge: float | None,
+                normals: np.ndarray | None = None, crease_cos: float = -1.0) -> np.ndarray:
+    """Pixels of ``mask`` with an edge to their right or lower neighbour (``None``
+    thresholds: no depth or colour edges, e.g. to find the creases alone)."""
     boundary = np.zeros(mask.shape, bool)
     for axis in (0, 1):
         d0, d1 = _shifted(depth, axis)
         c0, c1 = _shifted(chroma, axis)
         b0, b1 = _shifted(bright, axis)
         f0, f1 = _shifted(mask, axis)
-        edge = np.abs(d1 - d0) > depth_edge * np.minimum(d0, d1)
-        edge |= (np.linalg.norm(c1 - c0, axis=-1) > color_edge) & b0 & b1
+        edge = np.zeros(f0.shape, bool)
+        if depth_edge is not None:
+            edge |= np.abs(d1 - d0) > depth_edge * np.minimum(d0, d1)
+        if color_edge is not None:
+            edge |= (np.linalg.norm(c1 - c0, axis=-1) > color_edge) & b0 & b1
         if normals is not None:
             n0, n1 = _shifted(normals, axis)
             has = (np.abs(n0).sum(-1) > 0) & (np.abs(n1).sum(-1) > 0)

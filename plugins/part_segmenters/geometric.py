@@ -55,7 +55,7 @@ class GeometricPartSegmenter(PartSegmenter):
         if c.close_edges_px > 0:  # creases only: a colour edge is closed, and widening it
             #                       would swallow a thin handle; the widened pixels
             #                       rejoin their own surface in `segments`
-            creases = edge_pixels(mask, depth, chroma, bright, np.inf, np.inf, normals, crease)
+            creases = edge_pixels(mask, depth, chroma, bright, None, None, normals, crease)
             boundary |= ndimage.binary_dilation(creases, iterations=c.close_edges_px) & mask
         labels = segments(mask, boundary, depth, chroma, c.depth_edge, c.color_edge,
                           reach=max(2, c.close_edges_px + 1))
