@@ -28,9 +28,11 @@ def _shifted(a: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
 
 def edge_pixels(mask: np.ndarray, depth: np.ndarray, chroma: np.ndarray, bright: np.ndarray,
                 depth_edge: float | None, color_edge: float | None,
-                normals: np.ndarray | None = None, crease_cos: float = -1.0) -> np.ndarray:
-    """Pixels of ``mask`` with an edge to their right or lower neighbour (``None``
-    thresholds: no depth or colour edges, e.g. to find the creases alone)."""
+                normals: np.ndarray | None = None, crease_cos: float = -1.0,
+                outline: bool = True) -> np.ndarray:
+    """Pixels of ``mask`` with an edge to their right or lower neighbour, the mask's own
+    outline included unless ``outline`` is false (``None`` thresholds: no depth or colour
+    edges; both off, e.g., to find the creases alone)."""
     boundary = np.zeros(mask.shape, bool)
     for axis in (0, 1):
         d0, d1 = _shifted(depth, axis)
@@ -46,7 +48,9 @@ def edge_pixels(mask: np.ndarray, depth: np.ndarray, chroma: np.ndarray, bright:
             n0, n1 = _shifted(normals, axis)
             has = (np.abs(n0).sum(-1) > 0) & (np.abs(n1).sum(-1) > 0)
             edge |= has & ((n0 * n1).sum(-1) < crease_cos)
-        edge = (edge | (f0 != f1)) & (f0 | f1)
+        if outline:
+            edge |= f0 != f1
+        edge &= f0 | f1
         if axis == 0:
             boundary[:-1] |= edge
         else:

@@ -74,6 +74,22 @@ def test_geometric_closing_keeps_a_thin_handle_on_its_door():
     assert any((p & bar).sum() >= 0.5 * bar.sum() and (p & ~bar).sum() < 10 for p in parts)
 
 
+
+def test_geometric_closing_keeps_a_thin_handle_on_the_mask_outline():
+    # a 2 px bar along the right edge of the object's mask: the outline is already an
+    # edge there, so widening it as well as the creases left the bar no pixel of its own
+    h, w = 60, 60
+    rgb = np.full((h, w, 3), (150, 110, 70), np.uint8)
+    rgb[15:45, 53:55] = (40, 40, 160)
+    frame = Frame(index=0, rgb=rgb, depth=np.full((h, w), 2.0, np.float32),
+                  intrinsics=synthetic_intrinsics(w, h), pose=synthetic_pose())
+    mask = np.zeros((h, w), bool)
+    mask[5:-5, 5:-5] = True
+    parts = load_registry().create("part_segmenter", {"name": "geometric"}).segment(frame, mask)
+    bar = np.zeros((h, w), bool)
+    bar[15:45, 53:55] = True
+    assert any((p & bar).sum() >= 0.5 * bar.sum() and (p & ~bar).sum() < 10 for p in parts)
+
 # --- oracle -------------------------------------------------------------------------------
 
 

@@ -53,9 +53,10 @@ class GeometricPartSegmenter(PartSegmenter):
         crease = float(np.cos(np.deg2rad(c.normal_edge_deg)))
         boundary = edge_pixels(mask, depth, chroma, bright, c.depth_edge, c.color_edge, normals, crease)
         if c.close_edges_px > 0:  # creases only: a colour edge is closed, and widening it
-            #                       would swallow a thin handle; the widened pixels
-            #                       rejoin their own surface in `segments`
-            creases = edge_pixels(mask, depth, chroma, bright, None, None, normals, crease)
+            #                       or the outline would swallow a thin handle; the
+            #                       widened pixels rejoin their own surface in `segments`
+            creases = edge_pixels(mask, depth, chroma, bright, None, None, normals, crease,
+                                  outline=False)
             boundary |= ndimage.binary_dilation(creases, iterations=c.close_edges_px) & mask
         labels = segments(mask, boundary, depth, chroma, c.depth_edge, c.color_edge,
                           reach=max(2, c.close_edges_px + 1))
