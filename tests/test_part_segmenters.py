@@ -51,10 +51,27 @@ def test_geometric_parts_do_not_join_through_the_gap_a_crease_leaves_at_the_outl
     mask[10:-10, 10:-10] = True
     reg = load_registry()
     faces = reg.create("part_segmenter", {"name": "geometric"}).segment(frame, mask)
-    assert sorted(int(f.sum()) for f in faces) == [4800, 4901]  # the ridge rows join neither
+    assert len(faces) == 2 and sum(int(f.sum()) for f in faces) == mask.sum()  # none lost
     assert all(not (f[:59].any() and f[62:].any()) for f in faces)  # one side each
     leaky = reg.create("part_segmenter", {"name": "geometric", "close_edges_px": 0})
     assert len(leaky.segment(frame, mask)) == 1
+
+
+def test_geometric_closing_keeps_a_face_two_pixels_wide():
+    # the same ridge, its lower face two rows tall (a table top's front edge): widening
+    # the whole crease ate the face, and the top absorbed its pixels
+    h, w = 120, 120
+    K = synthetic_intrinsics(w, h)
+    rows = np.arange(h)[:, None] * np.ones((1, w))
+    depth = 2.0 + np.abs(rows - 60) * (2.0 / K.fy) * np.tan(np.radians(40.0))
+    frame = Frame(index=0, rgb=np.full((h, w, 3), 150, np.uint8),
+                  depth=depth.astype(np.float32), intrinsics=K, pose=synthetic_pose())
+    mask = np.zeros((h, w), bool)
+    mask[10:63, 10:-10] = True
+    faces = load_registry().create("part_segmenter", {"name": "geometric"}).segment(frame, mask)
+    assert len(faces) == 2
+    edge = min(faces, key=lambda f: int(f.sum()))
+    assert edge[61:63].sum() >= 0.9 * mask[61:63].sum() and not edge[:59].any()
 
 
 def test_geometric_closing_keeps_a_thin_handle_on_its_door():

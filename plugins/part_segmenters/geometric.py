@@ -4,8 +4,8 @@ Inside one object's mask, neighbouring pixels stay in one part unless the depth 
 (the gap around a door), the surface normal turns (a cabinet's front against its top)
 or the chromaticity changes (a metal handle on a wooden door). An edge one pixel short
 of closed would join the two parts it separates (a drawer front and the top above it,
-where the crease fades at a corner), so the creases are widened by ``close_edges_px``
-before the parts are labelled.
+where the crease fades at a corner), so the creases are extended by ``close_edges_px``
+into the pixels that have no normal (the mask's outline) before the parts are labelled.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ class GeometricPartConfig(PluginConfig):
     min_area_fraction: float = 0.001  # of the object mask
     min_area_px: int = 20
     merge_fragments: bool = False  # join small same-coloured fragments (thin handles)
-    close_edges_px: int = 1  # widen the creases this much so a 1-px gap does not join parts
+    close_edges_px: int = 1  # extend the creases this much so a 1-px gap does not join parts
 
 
 class GeometricPartSegmenter(PartSegmenter):
@@ -52,12 +52,13 @@ class GeometricPartSegmenter(PartSegmenter):
         chroma, bright = chromaticity(rgb, c.dark_value)
         crease = float(np.cos(np.deg2rad(c.normal_edge_deg)))
         boundary = edge_pixels(mask, depth, chroma, bright, c.depth_edge, c.color_edge, normals, crease)
-        if c.close_edges_px > 0:  # creases only: a colour edge is closed, and widening it
-            #                       or the outline would swallow a thin handle; the
-            #                       widened pixels rejoin their own surface in `segments`
+        if c.close_edges_px > 0:  # creases only, and only into the pixels with no normal
+            #                       (the gap at the outline): widened anywhere else they
+            #                       eat thin handles and faces a few pixels wide
             creases = edge_pixels(mask, depth, chroma, bright, None, None, normals, crease,
                                   outline=False)
-            boundary |= ndimage.binary_dilation(creases, iterations=c.close_edges_px) & mask
+            unknown = mask & ~np.abs(normals).sum(-1).astype(bool)  # no normal: the outline
+            boundary |= ndimage.binary_dilation(creases, iterations=c.close_edges_px) & unknown
         labels = segments(mask, boundary, depth, chroma, c.depth_edge, c.color_edge,
                           reach=max(2, c.close_edges_px + 1))
         min_area = max(c.min_area_px, c.min_area_fraction * mask.sum())
