@@ -37,17 +37,21 @@ def _frame(h: int = 120, w: int = 160, *, index: int = 0, instances=None, parts=
 # --- geometric ----------------------------------------------------------------------------
 
 
-def test_geometric_parts_do_not_join_through_the_gap_a_crease_leaves_at_the_outline():
-    # a ridge: two faces tilted 40 degrees either way (a drawer front under the top),
-    # one colour. Normals are undefined on the mask's outline, so the crease edge stops
-    # one pixel short of it on both sides and the faces would join round its ends
-    h, w = 120, 120
+def _ridge(h: int = 120, w: int = 120) -> Frame:
+    """A ridge: two faces tilted 40 degrees either way about row 60, one colour."""
     K = synthetic_intrinsics(w, h)
     rows = np.arange(h)[:, None] * np.ones((1, w))
     depth = 2.0 + np.abs(rows - 60) * (2.0 / K.fy) * np.tan(np.radians(40.0))
-    frame = Frame(index=0, rgb=np.full((h, w, 3), 150, np.uint8),
-                  depth=depth.astype(np.float32), intrinsics=K, pose=synthetic_pose())
-    mask = np.zeros((h, w), bool)
+    return Frame(index=0, rgb=np.full((h, w, 3), 150, np.uint8),
+                 depth=depth.astype(np.float32), intrinsics=K, pose=synthetic_pose())
+
+
+def test_geometric_parts_do_not_join_through_the_gap_a_crease_leaves_at_the_outline():
+    # a drawer front under the top: normals are undefined on the mask's outline, so the
+    # crease edge stops one pixel short of it on both sides and the faces would join
+    # round its ends
+    frame = _ridge()
+    mask = np.zeros(frame.depth.shape, bool)
     mask[10:-10, 10:-10] = True
     reg = load_registry()
     faces = reg.create("part_segmenter", {"name": "geometric"}).segment(frame, mask)
@@ -58,15 +62,10 @@ def test_geometric_parts_do_not_join_through_the_gap_a_crease_leaves_at_the_outl
 
 
 def test_geometric_closing_keeps_a_face_two_pixels_wide():
-    # the same ridge, its lower face two rows tall (a table top's front edge): widening
-    # the whole crease ate the face, and the top absorbed its pixels
-    h, w = 120, 120
-    K = synthetic_intrinsics(w, h)
-    rows = np.arange(h)[:, None] * np.ones((1, w))
-    depth = 2.0 + np.abs(rows - 60) * (2.0 / K.fy) * np.tan(np.radians(40.0))
-    frame = Frame(index=0, rgb=np.full((h, w, 3), 150, np.uint8),
-                  depth=depth.astype(np.float32), intrinsics=K, pose=synthetic_pose())
-    mask = np.zeros((h, w), bool)
+    # the ridge's lower face two rows tall (a table top's front edge): widening the
+    # whole crease ate the face, and the top absorbed its pixels
+    frame = _ridge()
+    mask = np.zeros(frame.depth.shape, bool)
     mask[10:63, 10:-10] = True
     faces = load_registry().create("part_segmenter", {"name": "geometric"}).segment(frame, mask)
     assert len(faces) == 2
@@ -74,38 +73,23 @@ def test_geometric_closing_keeps_a_face_two_pixels_wide():
     assert edge[61:63].sum() >= 0.9 * mask[61:63].sum() and not edge[:59].any()
 
 
-def test_geometric_closing_keeps_a_thin_handle_on_its_door():
-    # a 3 px bar of another colour on a flat door: closing widens creases, not colour
-    # edges, which would swallow the bar
+@pytest.mark.parametrize("cols", [slice(30, 33), slice(53, 55)], ids=["inside", "on-outline"])
+def test_geometric_closing_keeps_a_thin_handle_on_its_door(cols):
+    # a bar of another colour on a flat door, 3 px inside it or 2 px along the mask's
+    # right edge: widening colour edges or the outline left it no pixel of its own
     h, w = 60, 60
     rgb = np.full((h, w, 3), (150, 110, 70), np.uint8)
-    rgb[15:45, 30:33] = (40, 40, 160)
+    rgb[15:45, cols] = (40, 40, 160)
     frame = Frame(index=0, rgb=rgb, depth=np.full((h, w), 2.0, np.float32),
                   intrinsics=synthetic_intrinsics(w, h), pose=synthetic_pose())
     mask = np.zeros((h, w), bool)
     mask[5:-5, 5:-5] = True
     parts = load_registry().create("part_segmenter", {"name": "geometric"}).segment(frame, mask)
     bar = np.zeros((h, w), bool)
-    bar[15:45, 30:33] = True
+    bar[15:45, cols] = True
     assert len(parts) == 2
     assert any((p & bar).sum() >= 0.5 * bar.sum() and (p & ~bar).sum() < 10 for p in parts)
 
-
-
-def test_geometric_closing_keeps_a_thin_handle_on_the_mask_outline():
-    # a 2 px bar along the right edge of the object's mask: the outline is already an
-    # edge there, so widening it as well as the creases left the bar no pixel of its own
-    h, w = 60, 60
-    rgb = np.full((h, w, 3), (150, 110, 70), np.uint8)
-    rgb[15:45, 53:55] = (40, 40, 160)
-    frame = Frame(index=0, rgb=rgb, depth=np.full((h, w), 2.0, np.float32),
-                  intrinsics=synthetic_intrinsics(w, h), pose=synthetic_pose())
-    mask = np.zeros((h, w), bool)
-    mask[5:-5, 5:-5] = True
-    parts = load_registry().create("part_segmenter", {"name": "geometric"}).segment(frame, mask)
-    bar = np.zeros((h, w), bool)
-    bar[15:45, 53:55] = True
-    assert any((p & bar).sum() >= 0.5 * bar.sum() and (p & ~bar).sum() < 10 for p in parts)
 
 # --- oracle -------------------------------------------------------------------------------
 
