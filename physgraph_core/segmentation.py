@@ -27,30 +27,38 @@ def _shifted(a: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def edge_pixels(mask: np.ndarray, depth: np.ndarray, chroma: np.ndarray, bright: np.ndarray,
-                depth_edge: float | None, color_edge: float | None,
-                normals: np.ndarray | None = None, crease_cos: float = -1.0,
-                outline: bool = True) -> np.ndarray:
-    """Pixels of ``mask`` with an edge to their right or lower neighbour, the mask's own
-    outline included unless ``outline`` is false (``None`` thresholds: no depth or colour
-    edges; both off, e.g., to find the creases alone)."""
+                depth_edge: float, color_edge: float, normals: np.ndarray | None = None,
+                crease_cos: float = -1.0) -> np.ndarray:
+    """Pixels of ``mask`` with an edge to their right or lower neighbour (the mask's own
+    outline included; the creases too when ``normals`` are given)."""
     boundary = np.zeros(mask.shape, bool)
     for axis in (0, 1):
         d0, d1 = _shifted(depth, axis)
         c0, c1 = _shifted(chroma, axis)
         b0, b1 = _shifted(bright, axis)
         f0, f1 = _shifted(mask, axis)
-        edge = np.zeros(f0.shape, bool)
-        if depth_edge is not None:
-            edge |= np.abs(d1 - d0) > depth_edge * np.minimum(d0, d1)
-        if color_edge is not None:
-            edge |= (np.linalg.norm(c1 - c0, axis=-1) > color_edge) & b0 & b1
-        if normals is not None:
-            n0, n1 = _shifted(normals, axis)
-            has = (np.abs(n0).sum(-1) > 0) & (np.abs(n1).sum(-1) > 0)
-            edge |= has & ((n0 * n1).sum(-1) < crease_cos)
-        if outline:
-            edge |= f0 != f1
-        edge &= f0 | f1
+        edge = np.abs(d1 - d0) > depth_edge * np.minimum(d0, d1)
+        edge |= (np.linalg.norm(c1 - c0, axis=-1) > color_edge) & b0 & b1
+        edge = (edge | (f0 != f1)) & (f0 | f1)
+        if axis == 0:
+            boundary[:-1] |= edge
+        else:
+            boundary[:, :-1] |= edge
+    boundary &= mask
+    if normals is not None:
+        boundary |= crease_pixels(mask, normals, crease_cos)
+    return boundary
+
+
+def crease_pixels(mask: np.ndarray, normals: np.ndarray, crease_cos: float) -> np.ndarray:
+    """Pixels of ``mask`` whose normal turns from their right or lower neighbour's by
+    more than ``arccos(crease_cos)`` (both normals known)."""
+    boundary = np.zeros(mask.shape, bool)
+    for axis in (0, 1):
+        n0, n1 = _shifted(normals, axis)
+        f0, f1 = _shifted(mask, axis)
+        has = (np.abs(n0).sum(-1) > 0) & (np.abs(n1).sum(-1) > 0)
+        edge = has & ((n0 * n1).sum(-1) < crease_cos) & (f0 | f1)
         if axis == 0:
             boundary[:-1] |= edge
         else:

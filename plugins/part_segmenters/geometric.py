@@ -17,7 +17,8 @@ from scipy import ndimage
 
 from physgraph_core.geometry import normals_from_depth
 from physgraph_core.interfaces import PartSegmenter, PluginConfig
-from physgraph_core.segmentation import chromaticity, edge_pixels, merge_small, segments
+from physgraph_core.segmentation import (chromaticity, crease_pixels, edge_pixels, merge_small,
+                                         segments)
 from physgraph_core.types import Frame
 
 
@@ -55,10 +56,9 @@ class GeometricPartSegmenter(PartSegmenter):
         if c.close_edges_px > 0:  # creases only, and only into the pixels with no normal
             #                       (the gap at the outline): widened anywhere else they
             #                       eat thin handles and faces a few pixels wide
-            creases = edge_pixels(mask, depth, chroma, bright, None, None, normals, crease,
-                                  outline=False)
-            unknown = mask & ~np.abs(normals).sum(-1).astype(bool)  # no normal: the outline
-            boundary |= ndimage.binary_dilation(creases, iterations=c.close_edges_px) & unknown
+            unknown = mask & ~normals.any(axis=-1)  # no normal: the outline
+            boundary |= ndimage.binary_dilation(crease_pixels(mask, normals, crease),
+                                                iterations=c.close_edges_px) & unknown
         labels = segments(mask, boundary, depth, chroma, c.depth_edge, c.color_edge,
                           reach=max(2, c.close_edges_px + 1))
         min_area = max(c.min_area_px, c.min_area_fraction * mask.sum())
