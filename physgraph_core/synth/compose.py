@@ -13,6 +13,12 @@ assets give the same scene (and, through ``write_scene``, the same bytes). Layou
 - every joint is closed or half-open (seeded), colours and lighting are jittered;
 - the camera does a room orbit or a walk-through past every large object, and objects the
   camera never sees are dropped so the ground truth lists only what can be perceived.
+
+With ``ComposeOptions.randomize`` (off for the fixed suites, whose files stay
+byte-identical) the scene is drawn wider for learning and for a held-out domain: textures
+and colours per mesh and 1-3 coloured lights (``appearance.py``), camera height and
+distance, joint states anywhere from closed to fully open, primitive clutter on top
+surfaces; the renderer and the depth-sensor model are chosen there too.
 """
 
 from __future__ import annotations
@@ -20,15 +26,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 import open3d as o3d
 import trimesh
 
 from ..errors import InputError
-from .assets import AssetSpec, box
+from .appearance import AppearanceOptions, draw_appearance
+from .assets import AssetSpec, PartSpec, box
 from .camera import Trajectory, look_at, orbit_path, walk_path
-from .materials import load_materials
+from .materials import data_dir, load_materials
+from .sensor import SensorModel
 from .scene import (
     Lighting,
     PlacedObject,
@@ -59,6 +68,21 @@ class AssetEntry:
 
 
 @dataclass(frozen=True)
+class RandomizeOptions:
+    """The randomiser's ranges (``ComposeOptions.randomize``)."""
+
+    appearance: AppearanceOptions = AppearanceOptions()
+    # image textures the scene may use (names as ``textures.TextureLibrary`` takes them;
+    # None: procedural textures only); the suites give train and held-out disjoint sets
+    texture_images: tuple[str, ...] | None = None
+    camera_height: tuple[float, float] = (1.0, 1.9)  # m, eye height of the walk and orbit
+    camera_distance: tuple[float, float] = (1.1, 2.6)  # m from the object on a walk
+    p_closed: float = 0.3  # share of joints left closed; the rest uniform up to fully open
+    max_open_rad: float = math.pi / 2  # revolute fronts open at most this far
+    clutter: tuple[int, int] = (0, 4)  # primitive objects on top surfaces (inclusive)
+
+
+@dataclass(frozen=True)
 class ComposeOptions:
     """What a scene contains and how it is filmed (``physgraph make-scene`` flags)."""
 
@@ -74,6 +98,9 @@ class ComposeOptions:
     room_half_y: tuple[float, float] = (1.9, 2.6)
     min_visible_frames: int = 3  # objects seen in fewer sampled frames are dropped
     visibility_samples: int = 24  # frames rendered at 160x120 to decide what is seen
+    renderer: str = "open3d"  # "open3d" or "mujoco"
+    randomize: RandomizeOptions | None = None
+    sensor: SensorModel | None = None  # depth-sensor model for the written depth
 
 
 @dataclass
@@ -159,6 +186,49 @@ def joint_states(asset: AssetSpec, rng: np.random.Generator, p_half_open: float
         else:
             out[k] = closed
     return out
+
+
+def open_joint_states(asset: AssetSpec, rng: np.random.Generator, p_closed: float,
+                      max_open_rad: float) -> dict[int, float]:
+    """Randomised states: each joint closed with ``p_closed``, else uniform from closed
+    to its far limit (revolute ones at most ``max_open_rad`` from closed)."""
+    out: dict[int, float] = {}
+    for k in asset.articulated():
+        joint = asset.parts[k].joint
+        assert joint is not None
+        lo, hi = joint.limits
+        closed = float(np.clip(0.0, lo, hi))
+        far = hi if abs(hi - closed) >= abs(lo - closed) else lo
+        span = far - closed
+        if joint.type == "revolute":
+            span = float(np.clip(span, -max_open_rad, max_open_rad))
+        out[k] = closed if rng.uniform() < p_closed else closed + float(rng.uniform()) * span
+    return out
+
+
+CLUTTER_KINDS = (("box", "plastic"), ("box", "wood"), ("can", "aluminum"), ("jar", "glass"),
+                 ("ball", "plastic"))
+
+
+def clutter_asset(rng: np.random.Generator) -> AssetSpec:
+    """A primitive small object (box, can, jar or ball) of seeded size and colour: clutter
+    whose shapes the furniture catalogue never had."""
+    label, material = CLUTTER_KINDS[int(rng.integers(len(CLUTTER_KINDS)))]
+    color = tuple(float(c) for c in rng.uniform(0.05, 0.95, 3))
+    if label == "box":
+        ext = rng.uniform([0.06, 0.05, 0.03], [0.30, 0.22, 0.18])
+        mesh = trimesh.creation.box(extents=ext)
+        mesh.apply_translation((0.0, 0.0, ext[2] / 2))
+    elif label == "ball":
+        r = float(rng.uniform(0.03, 0.09))
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=r)
+        mesh.apply_translation((0.0, 0.0, r))
+    else:
+        r, h = float(rng.uniform(0.025, 0.06)), float(rng.uniform(0.06, 0.22))
+        mesh = trimesh.creation.cylinder(radius=r, height=h, sections=24)
+        mesh.apply_translation((0.0, 0.0, h / 2))
+    return AssetSpec(label, [PartSpec("body", [mesh], [color], material)],  # type: ignore[list-item]
+                     source=f"clutter:{label}")
 
 
 def _jitter_colors(asset: AssetSpec, rng: np.random.Generator, amount: float = 0.05
@@ -249,10 +319,14 @@ def _choose(entries: list[AssetEntry], rng: np.random.Generator, k: int,
 
 
 def _trajectory(objects: list[PlacedObject], room: _Room, rng: np.random.Generator,
-                kind: str, seed: int) -> Trajectory:
+                kind: str, seed: int, height: tuple[float, float] = (1.3, 1.6),
+                distance: tuple[float, float] = (1.5, 2.1),
+                orbit_height: float | None = None) -> Trajectory:
     if kind == "auto":
         kind = "orbit" if rng.uniform() < 0.5 else "walk"
     if kind == "orbit":
+        if orbit_height is not None:
+            return orbit_path(np.zeros(2), room.half, seed, height=orbit_height)
         return orbit_path(np.zeros(2), room.half, seed)
     if kind != "walk":
         raise ValueError(f"unknown trajectory {kind!r}: expected orbit, walk or auto")
@@ -261,10 +335,10 @@ def _trajectory(objects: list[PlacedObject], room: _Room, rng: np.random.Generat
     for obj in sorted(big, key=lambda o: math.atan2(o.transform[1, 3], o.transform[0, 3])):
         centre = obj.aabb().center
         front = -obj.transform[:3, 1]  # world direction of the asset's front (-y local)
-        dist = rng.uniform(1.5, 2.1)
+        dist = rng.uniform(*distance)
         eye = centre + front * dist
         eye[:2] = np.clip(eye[:2], -room.half + 0.5, room.half - 0.5)
-        eye[2] = rng.uniform(1.3, 1.6)
+        eye[2] = rng.uniform(*height)
         views.append((eye, centre))
     if len(views) < 3:  # a spline loop needs a few waypoints: add room-centre views
         for a in np.linspace(0, 2 * math.pi, 4 - len(views), endpoint=False):
@@ -317,11 +391,14 @@ def _compose_once(seed: int, attempt: int, entries: list[AssetEntry], options: C
     interiors: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
     next_id = 1
 
+    rnd = options.randomize
+
     def add(entry: AssetEntry, asset: AssetSpec, tf: np.ndarray) -> PlacedObject:
         nonlocal next_id
         asset = replace(asset, source=entry.name)
-        obj = PlacedObject(next_id, asset, tf, joint_states(asset, rng,
-                                                              options.half_open_probability))
+        states = joint_states(asset, rng, options.half_open_probability) if rnd is None \
+            else open_joint_states(asset, rng, rnd.p_closed, rnd.max_open_rad)
+        obj = PlacedObject(next_id, asset, tf, states)
         next_id += 1
         objects.append(obj)
         if entry.interiors is not None:
@@ -366,15 +443,54 @@ def _compose_once(seed: int, attempt: int, entries: list[AssetEntry], options: C
                 relations.append((obj.id, host.id, "in" if cavity is not None else "on"))
                 break
 
+    if rnd is not None:
+        _add_clutter(rnd, objects, supports, hosts, taken, relations, rng, add)
     lighting = _lighting(rng)
     geometry = SceneGeometry(objects, room.structure(rng), relations, load_materials(), lighting)
     obstacles = tuple((*_footprint(o.asset, o.transform).tolist(), float(o.aabb().max[2]))
                       for o in objects)
-    camera = ClearedPath(_trajectory(objects, room, rng, options.trajectory, seed), obstacles)
+    if rnd is None:
+        path = _trajectory(objects, room, rng, options.trajectory, seed)
+    else:
+        path = _trajectory(objects, room, rng, options.trajectory, seed, rnd.camera_height,
+                           rnd.camera_distance, float(rng.uniform(*rnd.camera_height)))
+    camera = ClearedPath(path, obstacles)
     spec = SceneSpec(seed=seed, geometry=geometry, camera=camera,
                      intrinsics=default_intrinsics(options.width, options.height),
-                     n_frames=options.frames)
-    return _drop_unseen(spec, options.min_visible_frames, options.visibility_samples)
+                     n_frames=options.frames, renderer=options.renderer, sensor=options.sensor)
+    spec = _drop_unseen(spec, options.min_visible_frames, options.visibility_samples)
+    if rnd is not None:
+        from .textures import TextureLibrary
+
+        library = TextureLibrary(data_dir(), images=rnd.texture_images)
+        look = draw_appearance(spec.geometry, np.random.default_rng([seed, attempt, 15]),
+                               library, rnd.appearance)
+        spec = replace(spec, geometry=replace(spec.geometry, appearance=look), _poses=[])
+    return spec
+
+
+class _AddObject(Protocol):
+    def __call__(self, entry: AssetEntry, asset: AssetSpec, tf: np.ndarray) -> PlacedObject: ...
+
+
+def _add_clutter(rnd: RandomizeOptions, objects: list[PlacedObject], supports: "_Supports",
+                 hosts: list[PlacedObject], taken: dict[int, list[np.ndarray]],
+                 relations: list[tuple[int, int, str]], rng: np.random.Generator,
+                 add: _AddObject) -> None:
+    """Primitive clutter stood on the hosts' top surfaces (relation "on")."""
+    n = int(rng.integers(rnd.clutter[0], rnd.clutter[1] + 1))
+    for _ in range(n):
+        asset = clutter_asset(rng)
+        entry = AssetEntry(asset.source, lambda _rng, _a=asset: _a, "surface")
+        for _ in range(6):
+            if not hosts:
+                return
+            host = hosts[int(rng.integers(len(hosts)))]
+            tf = _place_small(asset, host, supports, rng, taken.setdefault(host.id, []), None)
+            if tf is not None:
+                obj = add(entry, asset, tf)
+                relations.append((obj.id, host.id, "on"))
+                break
 
 
 @dataclass(frozen=True)
@@ -430,14 +546,14 @@ def _lighting(rng: np.random.Generator) -> Lighting:
 def visible_counts(spec: SceneSpec, samples: int = 24, min_pixels: int = 12) -> dict[int, int]:
     """In how many of ``samples`` low-resolution frames each object covers >= min_pixels
     (``min_pixels`` at 160x120, about 200 px at 640x480)."""
-    from .render import render_frame
+    from .render import render_frame_open3d
 
     low = spec.with_camera(n_frames=spec.n_frames, width=160, height=120)
     poses = low.poses
     idx = np.unique(np.linspace(0, len(poses) - 1, min(samples, len(poses))).round().astype(int))
     counts = {o.id: 0 for o in spec.objects}
     for i in idx:
-        _, _, inst, _ = render_frame(low, poses[i], low.intrinsics)
+        _, _, inst, _ = render_frame_open3d(low, poses[i], low.intrinsics)
         ids, n = np.unique(inst, return_counts=True)
         for oid, c in zip(ids.tolist(), n.tolist()):
             if oid in counts and c >= min_pixels:
@@ -464,8 +580,9 @@ def _drop_unseen(spec: SceneSpec, min_frames: int, samples: int) -> SceneSpec:
     g = spec.geometry
     geometry = SceneGeometry([o for o in g.objects if o.id in keep], g.structure,
                              [r for r in g.relations if r[0] in keep and r[1] in keep],
-                             g.materials, g.lighting)
+                             g.materials, g.lighting, g.appearance)
     return replace(spec, geometry=geometry, _poses=[])
 
 
-__all__ = ["AssetEntry", "ComposeOptions", "compose_scene", "joint_states", "visible_counts"]
+__all__ = ["AssetEntry", "ComposeOptions", "RandomizeOptions", "clutter_asset", "compose_scene",
+           "joint_states", "open_joint_states", "visible_counts"]

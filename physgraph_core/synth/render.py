@@ -8,7 +8,8 @@ plus flat Lambert shading, so 640x480 frames take tens of milliseconds.
 from __future__ import annotations
 
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import open3d as o3d
@@ -16,6 +17,10 @@ import open3d as o3d
 from ..geometry import pixel_rays
 from ..types import Intrinsics
 from .scene import Lighting, SceneGeometry, SceneSpec
+
+if TYPE_CHECKING:
+    from .appearance import Appearance
+    from .textures import Texture
 
 BACKGROUND = np.array([0.0, 0.0, 0.0])
 
@@ -30,6 +35,12 @@ class _Raycaster:
     color: np.ndarray  # (G+1, 3) float32
     is_floor: np.ndarray  # (G+1,) bool
     lighting: Lighting
+    appearance: "Appearance | None" = None
+    # with an appearance: texture index per geometry id (-1: none), specular, shininess
+    texture: np.ndarray | None = None
+    specular: np.ndarray | None = None
+    shininess: np.ndarray | None = None
+    textures: list["Texture"] = field(default_factory=list)
 
 
 _CACHE: "weakref.WeakKeyDictionary[SceneGeometry, _Raycaster]" = weakref.WeakKeyDictionary()
@@ -39,22 +50,25 @@ def _build(geometry: SceneGeometry) -> _Raycaster:
     """Add every mesh once, remembering which object/part/colour each geometry id is."""
     scene = o3d.t.geometry.RaycastingScene()
     rows: list[tuple[int, int, tuple[float, float, float], bool]] = []
+    keys: list[tuple[int, int]] = []
 
-    def add(mesh, row: tuple[int, int, tuple[float, float, float], bool]) -> None:
+    def add(mesh, row: tuple[int, int, tuple[float, float, float], bool],
+            key: tuple[int, int]) -> None:
         tmesh = o3d.t.geometry.TriangleMesh()
         tmesh.vertex.positions = o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32))
         tmesh.triangle.indices = o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.int32))
         gid = scene.add_triangles(tmesh)
         assert gid == len(rows), "Open3D geometry ids are expected to be sequential"
         rows.append(row)
+        keys.append(key)
 
-    for s in geometry.structure:
-        add(s.mesh, (0, 0, s.color, s.label == "floor"))
+    for i, s in enumerate(geometry.structure):
+        add(s.mesh, (0, 0, s.color, s.label == "floor"), (0, i))
     for obj in geometry.objects:
-        for mesh, color, pid in obj.world_meshes():
-            add(mesh, (obj.id, pid, color, False))
+        for k, (mesh, color, pid) in enumerate(obj.world_meshes()):
+            add(mesh, (obj.id, pid, color, False), (obj.id, k))
     rows.append((0, 0, tuple(BACKGROUND), False))
-    return _Raycaster(
+    rc = _Raycaster(
         scene=scene,
         instance=np.array([r[0] for r in rows], dtype=np.uint16),
         part=np.array([r[1] for r in rows], dtype=np.uint16),
@@ -62,6 +76,24 @@ def _build(geometry: SceneGeometry) -> _Raycaster:
         is_floor=np.array([r[3] for r in rows], dtype=bool),
         lighting=geometry.lighting,
     )
+    app = geometry.appearance
+    if app is not None:
+        textures: list[Texture] = []
+        tex_idx = np.full(len(rows), -1, dtype=np.int64)
+        spec = np.zeros(len(rows), dtype=np.float32)
+        shin = np.ones(len(rows), dtype=np.float32)
+        for gid, key in enumerate(keys):
+            surf = app.surfaces.get(key)
+            if surf is None:
+                continue
+            rc.color[gid] = surf.color
+            spec[gid], shin[gid] = surf.specular, surf.shininess
+            if surf.texture is not None:
+                tex_idx[gid] = len(textures)
+                textures.append(surf.texture)
+        rc.appearance, rc.texture, rc.specular, rc.shininess = app, tex_idx, spec, shin
+        rc.textures = textures
+    return rc
 
 
 def raycaster(geometry: SceneGeometry) -> _Raycaster:
@@ -107,12 +139,69 @@ def _shade(rc: _Raycaster, gid: np.ndarray, normals: np.ndarray, rays: np.ndarra
     return np.clip(rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
 
+def _shade_appearance(rc: _Raycaster, gid: np.ndarray, normals: np.ndarray, rays: np.ndarray,
+                      t: np.ndarray) -> np.ndarray:
+    """Randomised look: texture x colour, coloured directional lights with Blinn-Phong
+    highlights, ambient and headlight (no shadows: the MuJoCo renderer has those)."""
+    from .textures import planar_uv, sample
+
+    app = rc.appearance
+    assert app is not None and rc.texture is not None
+    dirs = rays[..., 3:]
+    flip = np.sign(np.sum(normals * dirs, axis=-1, keepdims=True))
+    n = -normals * np.where(flip == 0, 1.0, flip)
+    base = rc.color[gid].copy()
+    tex = rc.texture[gid]
+    pts = rays[..., :3] + dirs * t[..., None]
+    for i, texture in enumerate(rc.textures):
+        sel = tex == i
+        if sel.any():
+            base[sel] *= sample(texture, planar_uv(pts[sel], n[sel]))
+    view = -dirs
+    light = np.full(base.shape, app.ambient, dtype=np.float32)
+    light += app.headlight * np.clip(np.sum(view * n, axis=-1), 0.0, None)[..., None]
+    spec_w, shin = rc.specular[gid], rc.shininess[gid]
+    highlight = np.zeros(base.shape, dtype=np.float32)
+    for li in app.lights:
+        ld = np.asarray(li.direction, dtype=np.float32)
+        col = np.asarray(li.color, dtype=np.float32) * li.intensity
+        light += np.clip(n @ ld, 0.0, None)[..., None] * col
+        h = view + ld
+        h /= np.linalg.norm(h, axis=-1, keepdims=True) + 1e-9
+        highlight += (spec_w * np.clip(np.sum(h * n, axis=-1), 0.0, None) ** shin)[..., None] * col
+    rgb = base * light + highlight
+    rgb[gid == len(rc.instance) - 1] = 0.0
+    return np.clip(rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+
 def render_frame(scene_spec: SceneSpec, pose: np.ndarray, intrinsics: Intrinsics | None = None,
                  depth_noise: float = 0.0, rng: np.random.Generator | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Render one view: (rgb uint8 HxWx3, z-depth float32 m (0 = no hit), instance ids
-    uint16, part ids uint16). ``depth_noise`` adds Gaussian noise of that std (m) x depth^2
-    (a Kinect-like model); off by default so ground truth is exact."""
+    """Render one view with the scene's renderer: (rgb uint8 HxWx3, z-depth float32 m
+    (0 = no hit), instance ids uint16, part ids uint16). ``depth_noise`` adds Gaussian
+    noise of that std (m) x depth^2 (a Kinect-like model); off by default so ground truth
+    is exact (the full sensor model is ``SceneSpec.sensor``, applied by the writer)."""
+    if scene_spec.renderer == "mujoco":
+        from .render_mujoco import render_frame_mujoco
+
+        rgb, depth, inst, part = render_frame_mujoco(scene_spec, pose, intrinsics)
+        if depth_noise > 0.0:
+            gen = rng or np.random.default_rng(0)
+            noisy = depth + gen.normal(0.0, 1.0, depth.shape).astype(np.float32) * (
+                depth_noise * depth**2)
+            depth = np.where(depth > 0, np.maximum(noisy, 0.0), 0.0).astype(np.float32)
+        return rgb, depth, inst, part
+    if scene_spec.renderer != "open3d":
+        raise ValueError(f"unknown renderer {scene_spec.renderer!r}: expected open3d or mujoco")
+    return render_frame_open3d(scene_spec, pose, intrinsics, depth_noise, rng)
+
+
+def render_frame_open3d(scene_spec: SceneSpec, pose: np.ndarray,
+                        intrinsics: Intrinsics | None = None, depth_noise: float = 0.0,
+                        rng: np.random.Generator | None = None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``render_frame`` with the open3d ray caster whatever the scene's renderer (the
+    composer's visibility test, which needs ids only)."""
     intr = intrinsics or scene_spec.intrinsics
     rc = raycaster(scene_spec.geometry)
     rays, cos = camera_rays(pose, intr)
@@ -122,7 +211,8 @@ def render_frame(scene_spec: SceneSpec, pose: np.ndarray, intrinsics: Intrinsics
     hit = np.isfinite(t) & (raw != o3d.t.geometry.RaycastingScene.INVALID_ID)
     gid = np.where(hit, raw, len(rc.instance) - 1).astype(np.int64)
     t = np.where(hit, t, 0.0).astype(np.float32)
-    rgb = _shade(rc, gid, ans["primitive_normals"].numpy(), rays, t)
+    shade = _shade if rc.appearance is None else _shade_appearance
+    rgb = shade(rc, gid, ans["primitive_normals"].numpy(), rays, t)
     depth = (t * cos).astype(np.float32)
     if depth_noise > 0.0:
         gen = rng or np.random.default_rng(0)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import trimesh
@@ -30,6 +31,10 @@ from .assets import RGB, AssetSpec, box
 from .camera import CameraPath, Trajectory
 from .furniture import make_box, make_cabinet, make_mug, make_table
 from .materials import load_materials
+
+if TYPE_CHECKING:
+    from .appearance import Appearance
+    from .sensor import SensorModel
 
 BACK_WALL_Y = 1.2
 FLOOR_COLOR: RGB = (0.55, 0.53, 0.50)
@@ -108,13 +113,17 @@ class Lighting:
 @dataclass(eq=False)
 class SceneGeometry:
     """Everything static in the scene; shared by specs that differ only in the camera, so
-    the renderer's ray-casting cache (keyed on this object) is reused."""
+    the renderer's ray-casting cache (keyed on this object) is reused.
+
+    ``appearance`` (textures per mesh, coloured lights, specularity) is set only by the
+    randomiser; None renders the flat-shaded look of the fixed suites."""
 
     objects: list[PlacedObject]
     structure: list[StructureMesh]
     relations: list[tuple[int, int, str]]  # (source id, target id, relation)
     materials: dict[str, Material]
     lighting: Lighting = field(default_factory=lambda: Lighting())
+    appearance: "Appearance | None" = None
 
 
 @dataclass(eq=False)
@@ -127,6 +136,8 @@ class SceneSpec:
     intrinsics: Intrinsics
     n_frames: int
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    renderer: str = "open3d"  # "open3d" (ray caster) or "mujoco" (OpenGL, textured)
+    sensor: "SensorModel | None" = None  # depth-sensor model applied to written depth
     _poses: list[np.ndarray] = field(default_factory=list, repr=False)
 
     @property

@@ -17,8 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from ..atomic import write_json
-from .compose import AssetEntry, ComposeOptions, compose_scene
+from .compose import AssetEntry, ComposeOptions, RandomizeOptions, compose_scene
 from .materials import data_dir
+from .sensor import SensorModel
 from .writer import write_scene
 
 GENERATOR_VERSION = 1
@@ -43,6 +44,10 @@ class SceneRecipe:
     min_visible_frames: int | None = None  # of the sampled frames (None: the default 3)
     visibility_samples: int | None = None  # frames sampled for visibility (None: 24)
     generator_version: int = GENERATOR_VERSION
+    renderer: str = "open3d"  # "open3d" (ray caster) or "mujoco" (OpenGL, shadows)
+    randomize: bool = False  # textures, lights, camera, joint states, clutter
+    sensor: bool = False  # the structured-light depth-sensor model on the written depth
+    textures: str | None = None  # image-texture set of a randomised scene (TEXTURE_SETS)
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -52,6 +57,12 @@ class SceneRecipe:
                 del d[key]
             elif isinstance(d[key], tuple):
                 d[key] = list(d[key])
+        # fields newer than the fixed suites: written only when set, so those suites'
+        # recipes (and the files that compare them) stay byte-identical
+        for key, default in (("renderer", "open3d"), ("randomize", False), ("sensor", False),
+                             ("textures", None)):
+            if d[key] == default:
+                del d[key]
         return d
 
     def options(self) -> ComposeOptions:
@@ -66,8 +77,13 @@ class SceneRecipe:
             extra["min_visible_frames"] = self.min_visible_frames
         if self.visibility_samples is not None:
             extra["visibility_samples"] = self.visibility_samples
+        if self.randomize:
+            images = None if self.textures is None else texture_set(self.textures)
+            extra["randomize"] = RandomizeOptions(texture_images=images)
+        if self.sensor:
+            extra["sensor"] = SensorModel()
         return ComposeOptions(frames=self.frames, width=self.width, height=self.height,
-                              trajectory=self.trajectory, **extra)
+                              trajectory=self.trajectory, renderer=self.renderer, **extra)
 
 
 def resolve_asset(path: str) -> Path:
@@ -138,13 +154,109 @@ def _scaling() -> list[SceneRecipe]:
     ]
 
 
-SUITES = {"ci": _ci, "full": _full, "scaling": _scaling}
+# --- Suites with roles (issue 15): train to learn, dev to tune, heldout only to report. ---
+# The held-out domain shares nothing with train and dev but the room builder: its assets
+# (Meta-World MJCF models and two habitat URDFs) and its image textures are used by no
+# train or dev scene, it is rendered by MuJoCo only, and half of it has sensor noise.
+# Caveat kept in docs/benchmark.md: the two habitat files were in the `full` suite that
+# earlier stops tuned on, so only the Meta-World assets were never seen by any rule.
+HABITAT_HELDOUT: tuple[str, ...] = (FILE_ASSETS[0], FILE_ASSETS[6])  # fridge, doubledoor
+HABITAT_TRAIN: tuple[str, ...] = tuple(a for a in FILE_ASSETS if a not in HABITAT_HELDOUT)
+_MW = DATA_PREFIX + "metaworld_objects/objects/"
+METAWORLD_HELDOUT_NAMES: tuple[str, ...] = ()
+METAWORLD_TRAIN_NAMES: tuple[str, ...] = ()
+TEXTURES_TRAIN: tuple[str, ...] = (
+    "metaworld:wood1.png", "metaworld:wood2.png", "metaworld:metal.png", "metaworld:metal1.png",
+    "metaworld:plaster1.png", "habitat:kitchen_counter", "habitat:cabinet")
+TEXTURES_HELDOUT: tuple[str, ...] = (
+    "metaworld:wood4.png", "metaworld:brick1.png", "metaworld:floor2.png",
+    "metaworld:metal2.png", "habitat:fridge", "habitat:doors")
+METAWORLD_HELDOUT: tuple[str, ...] = tuple(_MW + n for n in METAWORLD_HELDOUT_NAMES)
+METAWORLD_TRAIN: tuple[str, ...] = tuple(_MW + n for n in METAWORLD_TRAIN_NAMES)
+TRAIN_ASSETS = HABITAT_TRAIN + METAWORLD_TRAIN
+HELDOUT_ASSETS = HABITAT_HELDOUT + METAWORLD_HELDOUT
+# Image textures (names as textures.TextureLibrary takes them): disjoint sets; the GLB
+# images of the held-out habitat assets go with them (door1-3 carry the double door's
+# image, pixel for pixel for door2 and door3, so every door GLB is held out).
+TEXTURE_SETS: dict[str, tuple[str, ...]] = {
+    "train": TEXTURES_TRAIN,
+    "heldout": TEXTURES_HELDOUT,
+}
+TRAIN_DEFAULT_COUNT = 40
+HELDOUT_SCENES = 12
+DEV_RANDOMIZED_SCENES = 8
 
 
-def suite_recipes(name: str) -> list[SceneRecipe]:
+def texture_set(name: str) -> tuple[str, ...]:
+    if name not in TEXTURE_SETS:
+        raise KeyError(f"unknown texture set {name!r}; known: {sorted(TEXTURE_SETS)}")
+    return TEXTURE_SETS[name]
+
+
+def _train(count: int | None = None) -> list[SceneRecipe]:
+    """Randomised scenes for learning, any number: scene i depends only on i (seed
+    10000 + i), alternating renderers, sensor noise on every other pair, two or three
+    train assets each besides the procedural catalogue."""
+    out = []
+    n_assets = len(TRAIN_ASSETS)
+    for i in range(TRAIN_DEFAULT_COUNT if count is None else count):
+        picks = tuple(TRAIN_ASSETS[(3 * i + k) % n_assets] for k in range(2 + i % 2))
+        out.append(SceneRecipe(f"train_{i:05d}", seed=10000 + i, frames=60,
+                               trajectory="orbit" if i % 3 == 0 else "walk", assets=picks,
+                               renderer="mujoco" if i % 2 == 0 else "open3d",
+                               randomize=True, sensor=(i // 2) % 2 == 1, textures="train"))
+    return out
+
+
+def _dev() -> list[SceneRecipe]:
+    """What defaults are chosen on: the `full` scenes whose asset is not held out (same
+    recipes, same files), plus MuJoCo-rendered randomised scenes of train assets."""
+    full = [r for r in _full() if not set(r.assets) & set(HELDOUT_ASSETS)]
+    rand = []
+    n_assets = len(TRAIN_ASSETS)
+    for i in range(DEV_RANDOMIZED_SCENES):
+        picks = tuple(TRAIN_ASSETS[(5 * i + k) % n_assets] for k in range(2))
+        rand.append(SceneRecipe(f"dev_mj_{i:03d}", seed=20000 + i, frames=150,
+                                trajectory="orbit" if i % 2 == 0 else "walk", assets=picks,
+                                renderer="mujoco", randomize=True, sensor=i % 2 == 1,
+                                textures="train"))
+    return full + rand
+
+
+def _heldout() -> list[SceneRecipe]:
+    """Report-only scenes: held-out assets only (no procedural furniture), MuJoCo,
+    held-out textures, sensor noise on the odd scenes; every held-out asset appears."""
+    out = []
+    n_assets = len(HELDOUT_ASSETS)
+    for i in range(HELDOUT_SCENES):
+        picks = tuple(HELDOUT_ASSETS[(3 * i + k) % n_assets] for k in range(3))
+        out.append(SceneRecipe(f"heldout_{i:03d}", seed=30000 + i, frames=150,
+                               trajectory="orbit" if i % 2 == 0 else "walk", assets=picks,
+                               procedural=False, renderer="mujoco", randomize=True,
+                               sensor=i % 2 == 1, textures="heldout"))
+    return out
+
+
+SUITES = {"ci": _ci, "full": _full, "scaling": _scaling, "train": _train, "dev": _dev,
+          "heldout": _heldout}
+# What each suite may be used for (docs/benchmark.md holds the same list, with the rule).
+SUITE_ROLES: dict[str, str] = {
+    "ci": "tests and smoke runs",
+    "full": "the figures of earlier stops (tuned on: a development figure, not a result)",
+    "scaling": "cost per frame against map size",
+    "train": "learning: fit models here, as many scenes as wanted",
+    "dev": "tuning: choose rules, thresholds, models and defaults here",
+    "heldout": "reporting only: never train on it, never change anything because of it",
+}
+
+
+def suite_recipes(name: str, count: int | None = None) -> list[SceneRecipe]:
+    """The recipes of suite ``name``; ``count`` sizes the train suite."""
     if name not in SUITES:
         raise KeyError(f"unknown suite {name!r}; known: {sorted(SUITES)}")
-    return SUITES[name]()
+    if count is not None and name != "train":
+        raise ValueError(f"only the train suite takes a count, not {name!r}")
+    return _train(count) if name == "train" else SUITES[name]()  # type: ignore[operator]
 
 
 def _available(recipe: SceneRecipe) -> SceneRecipe:
@@ -161,12 +273,13 @@ def recipe_entries(recipe: SceneRecipe) -> tuple[list[AssetEntry], SceneRecipe]:
     return entries, replace(recipe, required=tuple(dict.fromkeys((*recipe.required, *names))))
 
 
-def write_suite(name: str, out: Path, progress: bool = True) -> dict[str, Any]:
+def write_suite(name: str, out: Path, progress: bool = True, count: int | None = None
+                ) -> dict[str, Any]:
     """Write (or resume) suite ``name`` under ``out``; returns the manifest."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scenes = []
-    for recipe in suite_recipes(name):
+    for recipe in suite_recipes(name, count):
         recipe = _available(recipe)
         entries, full = recipe_entries(recipe)
         folder = out / recipe.name
@@ -178,9 +291,12 @@ def write_suite(name: str, out: Path, progress: bool = True) -> dict[str, Any]:
         scenes.append(full.to_json())
     manifest = {"suite": name, "generator_version": GENERATOR_VERSION,
                 "data_dir_present": data_dir().is_dir(), "scenes": scenes}
+    if name in ("train", "dev", "heldout"):  # the role travels with the data
+        manifest["role"] = SUITE_ROLES[name]
     write_json(out / "suite.json", manifest)
     return manifest
 
 
-__all__ = ["FILE_ASSETS", "SUITES", "SceneRecipe", "suite_recipes", "write_recipe",
+__all__ = ["FILE_ASSETS", "HELDOUT_ASSETS", "SUITES", "SUITE_ROLES", "TEXTURE_SETS",
+           "TRAIN_ASSETS", "SceneRecipe", "suite_recipes", "texture_set", "write_recipe",
            "write_suite"]

@@ -108,17 +108,28 @@ class VisiblePoints:
         return out
 
 
+def _depth_png(depth: np.ndarray) -> np.ndarray:
+    return np.clip(np.round(depth * DEPTH_SCALE), 0, 65535).astype(np.uint16)
+
+
 def _write_frame(root: Path, index: int, spec: SceneSpec, pose: np.ndarray,
                  visible: VisiblePoints) -> None:
-    """Render frame ``index``, write its rgb, depth and GT id images, collect GT points."""
+    """Render frame ``index``, write its rgb, depth and GT id images, collect GT points.
+
+    With a sensor model the written depth is the sensor's (seeded per scene and frame);
+    the ground-truth points come from the exact depth either way."""
     rgb, depth, inst, part = render_frame(spec, pose, spec.intrinsics)
     name = f"{index:06d}.png"
-    depth_png = np.clip(np.round(depth * DEPTH_SCALE), 0, 65535).astype(np.uint16)
+    exact_png = _depth_png(depth)
+    depth_png = exact_png
+    if spec.sensor is not None:
+        rng = np.random.default_rng([spec.seed, index, 11])
+        depth_png = _depth_png(spec.sensor.apply(depth, rgb, spec.intrinsics.fx, rng))
     _imwrite(root / "rgb" / name, np.ascontiguousarray(rgb[..., ::-1]))
     _imwrite(root / "depth" / name, depth_png)
     _imwrite(root / "gt" / "instances" / name, inst)
     _imwrite(root / "gt" / "parts" / name, part)
-    visible.add(depth_png.astype(np.float32) / DEPTH_SCALE, part, spec, pose)
+    visible.add(exact_png.astype(np.float32) / DEPTH_SCALE, part, spec, pose)
 
 
 def _poses_text(poses: list[np.ndarray]) -> str:
@@ -156,6 +167,8 @@ def write_scene(scene_spec: SceneSpec, out_dir: str | Path, n_frames: int | None
         seen = {int(pid) for pid in points.parts}
         _write_json(tmp / "gt" / "affordances.json",
                     {"version": 1, "queries": affordance_queries(spec, seen)})
+        if spec.geometry.appearance is not None:  # what the randomiser drew, for provenance
+            _write_json(tmp / "gt" / "appearance.json", spec.geometry.appearance.to_json())
         for rel, obj in (extra_json or {}).items():
             _write_json(tmp / rel, obj)
     return out
