@@ -7,6 +7,13 @@ included), reasoning time per object, peak resident memory, the objects mapped a
 paper's metrics against the scene's ground truth. Runs go in a fresh process each
 (``isolate``) so the peak memory is that run's own. The ``scaling`` pair (a room with
 ~10 objects, a hall with ~100) gives the cost per frame against map size.
+
+A bench runs *rows* (detector / part segmenter pairs) on one or more *suites*. The default
+rows are the default pipeline (``geometric/geometric``) and the ``oracle/oracle`` row
+(ground-truth object and part masks) beside it, so a figure's perception error and its
+reasoning error can be told apart; several suites (e.g. ``dev heldout``) are reported side
+by side (``side_by_side``), with the figure no paper reports and every robot pays for:
+false joints per scene (predicted joints that match no ground-truth joint).
 """
 
 from __future__ import annotations
@@ -15,18 +22,86 @@ import multiprocessing
 import platform
 import resource
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from .metrics.pooled import pool_metrics
 
-DEFAULT_DETECTORS = ("geometric",)
+DEFAULT_DETECTORS = ("geometric",)  # the legacy ``--detectors`` default
 BASELINE = ("geometric", "connected_components")  # compared on instance IoU
 BASELINE_STRIDE = 5  # every 5th frame: the baseline's whole-room masks are slow to map
 STAGES = ("load", "detect", "embed", "lift", "associate")
+
+
+class BenchRow(NamedTuple):
+    """One row of the bench tables: the detector and the part segmenter it runs with."""
+
+    detector: str
+    part_segmenter: str
+
+    @property
+    def label(self) -> str:
+        return f"{self.detector}/{self.part_segmenter}"
+
+
+DEFAULT_ROWS = (BenchRow("geometric", "geometric"),)  # the default pipeline
+ORACLE_ROW = BenchRow("oracle", "oracle")  # ground-truth masks: reasoning errors alone
+
+
+def parse_row(text: str | BenchRow, flag: str = "--rows") -> BenchRow:
+    """``"oracle/oracle"`` -> ``BenchRow("oracle", "oracle")``; a malformed string raises a
+    ValueError naming ``flag`` (the CLI's option), so the user knows what to fix."""
+    if isinstance(text, BenchRow):
+        return text
+    parts = str(text).split("/")
+    if len(parts) != 2 or not all(p.strip() for p in parts):
+        raise ValueError(f"{flag}: {text!r} is not DETECTOR/PART_SEGMENTER "
+                         f"(e.g. geometric/geometric or oracle/oracle)")
+    return BenchRow(parts[0].strip(), parts[1].strip())
+
+
+def resolve_rows(rows: Iterable[str | BenchRow] | None = None,
+                 detectors: Sequence[str] | None = None, part_segmenter: str | None = None,
+                 oracle_row: bool = True) -> list[BenchRow]:
+    """The rows a bench runs. ``rows`` (``det/seg`` strings) win; the legacy ``detectors``
+    and ``part_segmenter`` give exactly the rows ``det/part_segmenter`` (the old bench);
+    neither gives ``DEFAULT_ROWS``. ``oracle_row`` appends ``oracle/oracle`` to ``rows``
+    and to the default (not to the legacy form, whose output stays as it was)."""
+    legacy = detectors is not None or part_segmenter is not None
+    if rows is not None and legacy:
+        raise ValueError("--rows replaces --detectors/--part-segmenter: give one or the other")
+    if rows is not None:
+        out = [parse_row(r) for r in rows]
+        if not out:
+            raise ValueError("--rows: give at least one DETECTOR/PART_SEGMENTER")
+    elif legacy:
+        out = [BenchRow(d, part_segmenter or "geometric")
+               for d in (detectors if detectors is not None else DEFAULT_DETECTORS)]
+        if not out:
+            raise ValueError("--detectors: give at least one detector")
+        oracle_row = False
+    else:
+        out = list(DEFAULT_ROWS)
+    if oracle_row and ORACLE_ROW not in out:
+        out.append(ORACLE_ROW)
+    return list(dict.fromkeys(out))
+
+
+def check_rows(rows: Sequence[BenchRow]) -> None:
+    """Fail before any scene is made if a row names a detector or part segmenter that is
+    not installed (a typo would otherwise surface minutes later, in a worker)."""
+    from .registry import load_registry
+
+    reg = load_registry()
+    for kind, pick in (("detector", 0), ("part_segmenter", 1)):
+        known = reg.names(kind)
+        for row in rows:
+            if row[pick] not in known:
+                raise ValueError(f"--rows: unknown {kind.replace('_', ' ')} {row[pick]!r} in "
+                                 f"{row.label!r} (known: {', '.join(sorted(known))})")
 
 
 def _components(detector: str, part_segmenter: str = "geometric") -> Any:
@@ -97,6 +172,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
         out["objects_gt"] = m["objects"]["n_gt"]
         out["metrics"] = {k: m[k] for k in ("objects", "segmentation", "mass", "articulation",
                                             "scene_graph") if k in m}
+        out["false_joints"] = scene_false_joints(out)
         if truth.affordances is not None:  # the offline query reasoner on this graph
             from .affordance_query import evaluate_affordance
 
@@ -198,67 +274,127 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     reason = [r["reasoning_ms_per_object"] for r in runs if "reasoning_ms_per_object" in r]
     if reason:
         out["reasoning_ms_per_object"] = float(np.mean(reason))
+    false = false_joints(runs)
+    if false is not None:
+        out["false_joints"], out["false_joints_per_scene"] = false
     return out
 
 
-def run_bench(suite: str, out: Path, data: Path | None = None,
-              detectors: Sequence[str] = DEFAULT_DETECTORS, scaling: bool = True,
+def scene_false_joints(run: dict[str, Any]) -> int | None:
+    """Predicted joints of one scene that match no ground-truth joint (``n_pred -
+    n_matched``): each is a door a robot would try to open where there is none."""
+    art = run.get("metrics", {}).get("articulation")
+    if not isinstance(art, dict) or "n_pred" not in art or "n_matched" not in art:
+        return None
+    return int(art["n_pred"]) - int(art["n_matched"])
+
+
+def false_joints(runs: Sequence[dict[str, Any]]) -> tuple[int, float] | None:
+    """(false joints in all, false joints per scene) over the scenes with articulation
+    metrics; None where none has them (perception only)."""
+    per = [f for f in (scene_false_joints(r) for r in runs) if f is not None]
+    return (sum(per), sum(per) / len(per)) if per else None
+
+
+def _default_on(flag: bool | None, n_suites: int) -> bool:
+    """The scaling pair and the baseline run by default on a one-suite bench only: a
+    dev + heldout bench is about the suites, not dominated by the extras."""
+    return n_suites == 1 if flag is None else flag
+
+
+def _row_keys(rows: Sequence[BenchRow]) -> dict[BenchRow, str]:
+    """Keys of the legacy ``detectors`` view: the detector name where no other row has that
+    detector (the old layout), else the ``det/seg`` label."""
+    names = [r.detector for r in rows]
+    return {r: r.detector if names.count(r.detector) == 1 else r.label for r in rows}
+
+
+def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
+              detectors: Sequence[str] | None = None, scaling: bool | None = None,
               isolate: bool = True, reasoning: bool = True, progress: bool = True,
-              baseline: Sequence[str] = BASELINE, baseline_stride: int = BASELINE_STRIDE,
-              part_segmenter: str = "geometric") -> dict[str, Any]:
-    """Benchmark ``suite`` (made under ``data`` if missing) and write ``out/bench.json``.
+              baseline: Sequence[str] | None = None, baseline_stride: int = BASELINE_STRIDE,
+              part_segmenter: str | None = None,
+              rows: Sequence[str | BenchRow] | None = None,
+              oracle_row: bool = True) -> dict[str, Any]:
+    """Benchmark every suite of ``suites`` (each made under ``data`` if missing) with every
+    row and write ``out/bench.json``.
 
-    ``detectors`` run on every frame (timings, memory, metrics); the ``baseline``
-    detectors run on every ``baseline_stride``-th frame for the class-agnostic instance
-    IoU comparison (``geometric`` against plain connected components)."""
+    Rows (``resolve_rows``) run on every frame (timings, memory, metrics); the
+    ``baseline`` detectors run on every ``baseline_stride``-th frame for the
+    class-agnostic instance IoU comparison (``geometric`` against plain connected
+    components). ``scaling`` and ``baseline`` left as None run for a single suite only.
+    A one-suite result also keeps the old top-level keys (``suite``, the first row's
+    summary, ``detectors``, ``baseline``) for the readers of the old layout."""
     from .atomic import write_json
-    from .synth.suites import suite_recipes, write_suite
+    from .synth.suites import SUITES, suite_recipes, write_suite
 
+    names = [suites] if isinstance(suites, str) else list(dict.fromkeys(suites))
+    if not names:
+        raise ValueError("--suites: give at least one suite")
+    for name in names:
+        if name not in SUITES:
+            raise ValueError(f"--suites: unknown suite {name!r} (known: "
+                             f"{', '.join(sorted(SUITES))})")
+    bench_rows = resolve_rows(rows, detectors, part_segmenter, oracle_row)
+    check_rows(bench_rows)
+    base = tuple(BASELINE if baseline is None else baseline)
+    if not _default_on(None if baseline is None else bool(base), len(names)):
+        base = ()
     out = Path(out)
     data = Path(data) if data is not None else out / "data"
     run = _isolated if isolate else run_scene
-    write_suite(suite, data / suite, progress=progress)
-    runs: dict[str, list[dict[str, Any]]] = {d: [] for d in detectors}
-    for recipe in suite_recipes(suite):
-        for det in detectors:
-            if progress:
-                print(f"[bench] {recipe.name} detector={det}")
-            runs[det].append(run(str(data / suite / recipe.name), det, reasoning, 1,
-                                 part_segmenter))
     result: dict[str, Any] = {
-        "suite": suite,
-        "part_segmenter": part_segmenter,
+        "suite_names": names,
+        "rows": [r.label for r in bench_rows],
         "machine": {"cpus": multiprocessing.cpu_count(), "platform": platform.platform(),
                     "python": platform.python_version()},
-        **summarise(runs[detectors[0]]),
-        "detectors": {d: {**summarise(r), "scenes": r} for d, r in runs.items()},
+        "suites": {},
     }
-    if baseline:
-        comp: dict[str, list[dict[str, Any]]] = {d: [] for d in baseline}
-        for recipe in suite_recipes(suite):
-            for det in baseline:
+    for suite in names:
+        write_suite(suite, data / suite, progress=progress)
+        recipes = suite_recipes(suite)
+        runs: dict[BenchRow, list[dict[str, Any]]] = {r: [] for r in bench_rows}
+        for recipe in recipes:
+            for row in bench_rows:
                 if progress:
-                    print(f"[bench] {recipe.name} detector={det} stride={baseline_stride}")
-                comp[det].append(run(str(data / suite / recipe.name), det, True,
-                                     baseline_stride))
-        result["baseline"] = {
-            "stride": baseline_stride,
-            "instance_iou": {d: summarise(r).get("instance_iou") for d, r in comp.items()},
-            "per_scene": {d: [r["metrics"].get("segmentation", {}).get("instance_mean_iou")
-                              for r in rows] for d, rows in comp.items()},
-            "scenes": [r.name for r in suite_recipes(suite)],
+                    print(f"[bench] {suite}/{recipe.name} row={row.label}")
+                runs[row].append(run(str(data / suite / recipe.name), row.detector,
+                                     reasoning, 1, row.part_segmenter))
+        entry: dict[str, Any] = {
+            "scene_names": [r.name for r in recipes],
+            "rows": {row.label: {"detector": row.detector,
+                                 "part_segmenter": row.part_segmenter,
+                                 **summarise(rs), "scenes": rs} for row, rs in runs.items()},
         }
-    if scaling:
+        if base:
+            entry["baseline"] = _baseline(run, suite, recipes, data, base, baseline_stride,
+                                          progress)
+        result["suites"][suite] = entry
+    if len(names) == 1:  # the old one-suite layout, for its readers
+        entry = result["suites"][names[0]]
+        keys = _row_keys(bench_rows)
+        first = entry["rows"][bench_rows[0].label]
+        result.update({
+            "suite": names[0],
+            "part_segmenter": bench_rows[0].part_segmenter,
+            **{k: v for k, v in first.items()
+               if k not in ("scenes", "detector", "part_segmenter")},
+            "detectors": {keys[r]: entry["rows"][r.label] for r in bench_rows},
+        })
+        if "baseline" in entry:
+            result["baseline"] = entry["baseline"]
+    if _default_on(scaling, len(names)):
         write_suite("scaling", data / "scaling", progress=progress)
-        rows = [run(str(data / "scaling" / r.name), detectors[0], False, 1)
-                for r in suite_recipes("scaling")]
-        small, large = rows[0], rows[-1]
+        scale_rows = [run(str(data / "scaling" / r.name), bench_rows[0].detector, False, 1,
+                          bench_rows[0].part_segmenter)
+                      for r in suite_recipes("scaling")]
+        small, large = scale_rows[0], scale_rows[-1]
         result["scaling"] = {
-            "scenes": rows,
-            "objects": [r["objects_mapped"] for r in rows],
-            "ms_per_frame": [r["perception_ms_per_frame"] for r in rows],
-            "associate_ms_per_frame": [r["per_stage_ms"]["associate"] for r in rows],
-            "detections_per_frame": [r["detections_per_frame"] for r in rows],
+            "scenes": scale_rows,
+            "objects": [r["objects_mapped"] for r in scale_rows],
+            "ms_per_frame": [r["perception_ms_per_frame"] for r in scale_rows],
+            "associate_ms_per_frame": [r["per_stage_ms"]["associate"] for r in scale_rows],
+            "detections_per_frame": [r["detections_per_frame"] for r in scale_rows],
             "ratio_large_to_small": large["perception_ms_per_frame"]
             / small["perception_ms_per_frame"],
         }
@@ -266,4 +402,108 @@ def run_bench(suite: str, out: Path, data: Path | None = None,
     return result
 
 
-__all__ = ["BASELINE", "BASELINE_STRIDE", "DEFAULT_DETECTORS", "STAGES", "run_bench", "run_scene", "summarise"]
+def _baseline(run: Any, suite: str, recipes: Sequence[Any], data: Path,
+              detectors: Sequence[str], stride: int, progress: bool) -> dict[str, Any]:
+    """Class-agnostic instance IoU of ``detectors`` on every ``stride``-th frame of a suite."""
+    comp: dict[str, list[dict[str, Any]]] = {d: [] for d in detectors}
+    for recipe in recipes:
+        for det in detectors:
+            if progress:
+                print(f"[bench] {suite}/{recipe.name} detector={det} stride={stride}")
+            comp[det].append(run(str(data / suite / recipe.name), det, True, stride))
+    return {
+        "stride": stride,
+        "instance_iou": {d: summarise(r).get("instance_iou") for d, r in comp.items()},
+        "per_scene": {d: [r["metrics"].get("segmentation", {}).get("instance_mean_iou")
+                          for r in rs] for d, rs in comp.items()},
+        "scenes": [r.name for r in recipes],
+    }
+
+
+# The side-by-side table: (key, header, scale, digits); fractions are shown in percent.
+SIDE_BY_SIDE_COLUMNS: tuple[tuple[str, str, float, int], ...] = (
+    ("objects_r3", "objects R3 %", 100.0, 1),
+    ("functional_r3", "functional R3 %", 100.0, 1),
+    ("edges_r5", "edges R5 %", 100.0, 1),
+    ("affordance_success", "affordance success %", 100.0, 1),
+    ("joint_type_accuracy", "joint type acc % (over Pred #)", 100.0, 1),
+    ("pred_total", "Pred # / Total #", 1.0, 0),
+    ("md_cm", "MD cm", 1.0, 2),
+    ("oe_deg", "OE deg", 1.0, 2),
+    ("alde", "ALDE", 1.0, 3),
+    ("mnre", "MnRE", 1.0, 3),
+    ("false_joints_per_scene", "false joints / scene", 1.0, 2),
+)
+
+
+def side_by_side(result: dict[str, Any]) -> list[dict[str, Any]]:
+    """The headline figures of every (row, suite) of a bench result, rows grouped so one
+    pipeline's suites sit next to each other (a dev figure beside its held-out twin).
+
+    Pure (reads only ``result["suites"]``), so the table is testable without a run. False
+    joints per scene are recomputed from the per-scene articulation counts where the
+    scenes are there, else taken from the row's summary."""
+    suites = result.get("suites", {})
+    labels: list[str] = list(result.get("rows") or dict.fromkeys(
+        label for s in suites.values() for label in s.get("rows", {})))
+    out: list[dict[str, Any]] = []
+    for label in labels:
+        for suite, entry in suites.items():
+            d = entry.get("rows", {}).get(label)
+            if d is None:
+                continue
+            sg = d.get("scene_graph", {})
+            a = d.get("articulation", {})
+            m = d.get("mass", {})
+
+            def rec(section: str, k: str, sg: dict[str, Any] = sg) -> float | None:
+                return sg.get(section, {}).get("recall", {}).get(k)
+
+            scenes = d.get("scenes")
+            if scenes is not None:
+                false = false_joints(scenes)
+                n_scenes = len(scenes)
+            else:
+                false = ((d["false_joints"], d["false_joints_per_scene"])
+                         if "false_joints_per_scene" in d else None)
+                n_scenes = None
+            md = a.get("hinge_min_distance_m")
+            out.append({
+                "suite": suite, "row": label, "scenes": n_scenes,
+                "detector": d.get("detector", label.split("/")[0]),
+                "part_segmenter": d.get("part_segmenter", label.split("/")[-1]),
+                "objects_r3": rec("objects", "3"),
+                "functional_r3": rec("functional", "3"),
+                "edges_r5": rec("edges", "5"),
+                "affordance_success": d.get("affordance", {}).get("success_rate"),
+                "joint_type_accuracy": a.get("joint_type_accuracy"),
+                "n_pred": a.get("n_pred"), "n_gt": a.get("n_gt"),
+                "md_cm": None if md is None else 100.0 * md,
+                "oe_deg": a.get("orientation_error_deg"),
+                "alde": m.get("alde"), "mnre": m.get("mnre"),
+                "false_joints": None if false is None else false[0],
+                "false_joints_per_scene": None if false is None else false[1],
+            })
+    return out
+
+
+def side_by_side_cells(rows: Sequence[dict[str, Any]]) -> tuple[list[str], list[list[str]]]:
+    """``side_by_side`` rows as headers and strings ("-" where a figure is missing)."""
+    headers = ["row", "suite", "scenes", *[h for _, h, _, _ in SIDE_BY_SIDE_COLUMNS]]
+    cells = []
+    for r in rows:
+        line = [r["row"], r["suite"], "-" if r["scenes"] is None else str(r["scenes"])]
+        for key, _, scale, digits in SIDE_BY_SIDE_COLUMNS:
+            if key == "pred_total":
+                line.append("-" if r["n_pred"] is None else f"{r['n_pred']} / {r['n_gt']}")
+            else:
+                v = r[key]
+                line.append("-" if v is None else f"{scale * v:.{digits}f}")
+        cells.append(line)
+    return headers, cells
+
+
+__all__ = ["BASELINE", "BASELINE_STRIDE", "DEFAULT_DETECTORS", "DEFAULT_ROWS", "ORACLE_ROW",
+           "SIDE_BY_SIDE_COLUMNS", "STAGES", "BenchRow", "false_joints", "parse_row",
+           "resolve_rows", "run_bench", "run_scene", "scene_false_joints", "side_by_side",
+           "side_by_side_cells", "summarise"]

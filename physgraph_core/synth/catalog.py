@@ -2,9 +2,11 @@
 
 Asset files are loaded once per process (``functools.lru_cache``) and normalised to the
 project's asset frame by their loaders; a file asset goes against a wall when it is taller
-than ``SMALL_MAX_HEIGHT``, else on a surface. Entry names are file names ("fridge.urdf"; with
-the folder for PartNet-Mobility's generic ``mobility.urdf``), apart from the procedural
-categories' names ("fridge"), so a suite can require either.
+than ``SMALL_MAX_HEIGHT``, else on a surface. Meta-World's object files are scaled,
+labelled and placed by their row of ``metaworld.METAWORLD_TABLE``, as PartNet-Mobility
+objects are scaled to their category's height. Entry names are file names ("fridge.urdf";
+with the folder for PartNet-Mobility's generic ``mobility.urdf``), apart from the
+procedural categories' names ("fridge"), so a suite can require either.
 """
 
 from __future__ import annotations
@@ -85,8 +87,11 @@ def _load(path: str) -> AssetSpec:
 
         return load_urdf_asset(p, scale=_partnet_scale(p))
     if p.suffix.lower() in MJCF_SUFFIXES:
+        from .metaworld import is_metaworld_file, metaworld_asset
         from .mjcf_asset import load_mjcf_asset
 
+        if is_metaworld_file(p):
+            return metaworld_asset(p)
         return load_mjcf_asset(p)
     raise InputError(f"unknown asset format {p.suffix!r}: expected .urdf or an MJCF .xml",
                      path=p)
@@ -94,9 +99,12 @@ def _load(path: str) -> AssetSpec:
 
 def file_entry(path: Path) -> AssetEntry:
     """An entry for one asset file (loaded now, so a bad file fails before rendering)."""
+    from .metaworld import metaworld_placement
+
     asset = _load(str(Path(path).resolve()))
     lo, hi = asset.bounds()
-    placement = "wall" if hi[2] - lo[2] > SMALL_MAX_HEIGHT else "surface"
+    placement = metaworld_placement(Path(path).resolve()) or (
+        "wall" if hi[2] - lo[2] > SMALL_MAX_HEIGHT else "surface")
 
     def build(rng: np.random.Generator, _asset: AssetSpec = asset) -> AssetSpec:
         return _asset

@@ -163,8 +163,15 @@ def _scaling() -> list[SceneRecipe]:
 HABITAT_HELDOUT: tuple[str, ...] = (FILE_ASSETS[0], FILE_ASSETS[6])  # fridge, doubledoor
 HABITAT_TRAIN: tuple[str, ...] = tuple(a for a in FILE_ASSETS if a not in HABITAT_HELDOUT)
 _MW = DATA_PREFIX + "metaworld_objects/objects/"
-METAWORLD_HELDOUT_NAMES: tuple[str, ...] = ()
-METAWORLD_TRAIN_NAMES: tuple[str, ...] = ()
+# Meta-World models (physgraph_core/synth/metaworld.py scales them). Held out: a chest of
+# drawers and a one-door cabinet (the hosts small objects stand on), a sash window, and
+# four tabletop things with revolute, prismatic and turning parts.
+METAWORLD_HELDOUT_NAMES: tuple[str, ...] = (
+    "drawer.xml", "doorlockB.xml", "window.xml", "laptop.xml", "faucet.xml",
+    "coffeemachine.xml", "dial.xml")
+METAWORLD_TRAIN_NAMES: tuple[str, ...] = (
+    "window_horiz.xml", "box.xml", "buttonbox.xml", "lever.xml", "handle_press.xml",
+    "doorlockA.xml", "shelf.xml")
 TEXTURES_TRAIN: tuple[str, ...] = (
     "metaworld:wood1.png", "metaworld:wood2.png", "metaworld:metal.png", "metaworld:metal1.png",
     "metaworld:plaster1.png", "habitat:kitchen_counter", "habitat:cabinet")
@@ -225,13 +232,18 @@ def _dev() -> list[SceneRecipe]:
 
 def _heldout() -> list[SceneRecipe]:
     """Report-only scenes: held-out assets only (no procedural furniture), MuJoCo,
-    held-out textures, sensor noise on the odd scenes; every held-out asset appears."""
+    held-out textures, sensor noise on the odd scenes. Each scene has both hosts (the
+    chest and the cabinet) for small things to stand on, one more piece of wall furniture
+    and two tabletop things, cycling so every held-out asset appears several times."""
+    hosts = (_MW + "drawer.xml", _MW + "doorlockB.xml")
+    walls = (HABITAT_HELDOUT[0], HABITAT_HELDOUT[1], _MW + "window.xml")
+    small = tuple(_MW + n for n in ("laptop.xml", "faucet.xml", "coffeemachine.xml",
+                                    "dial.xml"))
     out = []
-    n_assets = len(HELDOUT_ASSETS)
     for i in range(HELDOUT_SCENES):
-        picks = tuple(HELDOUT_ASSETS[(3 * i + k) % n_assets] for k in range(3))
+        picks = (*hosts, walls[i % 3], small[i % 4], small[(i + 1 + i // 4) % 4])
         out.append(SceneRecipe(f"heldout_{i:03d}", seed=30000 + i, frames=150,
-                               trajectory="orbit" if i % 2 == 0 else "walk", assets=picks,
+                               trajectory="orbit" if i % 3 == 0 else "walk", assets=picks,
                                procedural=False, renderer="mujoco", randomize=True,
                                sensor=i % 2 == 1, textures="heldout"))
     return out
