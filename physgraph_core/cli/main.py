@@ -14,9 +14,9 @@ USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench,q
   demo [--out DIR]          render the procedural demo scene and run the offline pipeline on it
   plugins                   list every installed plugin: kind, name, package, description
   make-scene --seed N --out DIR   compose and render a benchmark scene with full ground truth
-  bench-data --suite {ci,full} --out DIR   write a fixed-seed benchmark suite of scenes
+  bench-data --suite {ci,full,train,dev,heldout,scaling} --out DIR   write a benchmark suite
   eval RUN_DIR --gt SCENE_DIR     score a run against ground truth (metrics.json + tables)
-  bench --suite {ci,full} --out DIR   time, memory and accuracy per stage (bench.json)
+  bench --suites SUITE... --out DIR   time, memory and accuracy per stage and suite (bench.json)
   query RUN_DIR "TASK" [--reasoner offline|litellm] [--top-k K] [--json]
                             the parts, interaction point and joint for a task
   report SWEEP_DIR [--out DIR]   one table (Markdown + CSV) and plots over a sweep's runs
