@@ -173,19 +173,26 @@ def joint_states(asset: AssetSpec, rng: np.random.Generator, p_half_open: float
     """Closed (the limit value nearest 0) or half-open (halfway to the far limit)."""
     out: dict[int, float] = {}
     for k in asset.articulated():
-        joint = asset.parts[k].joint
-        assert joint is not None
-        lo, hi = joint.limits
-        closed = float(np.clip(0.0, lo, hi))
-        far = hi if abs(hi - closed) >= abs(lo - closed) else lo
+        closed, span = _closed_and_span(asset, k, math.pi / 2)
         if asset.parts[k].label in ("door", "drawer", "lid") and rng.uniform() < p_half_open:
-            span = far - closed
-            if joint.type == "revolute":
-                span = float(np.clip(span, -math.pi / 2, math.pi / 2))
             out[k] = closed + 0.5 * span
         else:
             out[k] = closed
     return out
+
+
+def _closed_and_span(asset: AssetSpec, k: int, max_rad: float) -> tuple[float, float]:
+    """Part ``k``'s closed value (the limit nearest 0) and the signed way to its far
+    limit, revolute joints at most ``max_rad``."""
+    joint = asset.parts[k].joint
+    assert joint is not None
+    lo, hi = joint.limits
+    closed = float(np.clip(0.0, lo, hi))
+    far = hi if abs(hi - closed) >= abs(lo - closed) else lo
+    span = far - closed
+    if joint.type == "revolute":
+        span = float(np.clip(span, -max_rad, max_rad))
+    return closed, span
 
 
 def open_joint_states(asset: AssetSpec, rng: np.random.Generator, p_closed: float,
@@ -194,14 +201,7 @@ def open_joint_states(asset: AssetSpec, rng: np.random.Generator, p_closed: floa
     to its far limit (revolute ones at most ``max_open_rad`` from closed)."""
     out: dict[int, float] = {}
     for k in asset.articulated():
-        joint = asset.parts[k].joint
-        assert joint is not None
-        lo, hi = joint.limits
-        closed = float(np.clip(0.0, lo, hi))
-        far = hi if abs(hi - closed) >= abs(lo - closed) else lo
-        span = far - closed
-        if joint.type == "revolute":
-            span = float(np.clip(span, -max_open_rad, max_open_rad))
+        closed, span = _closed_and_span(asset, k, max_open_rad)
         out[k] = closed if rng.uniform() < p_closed else closed + float(rng.uniform()) * span
     return out
 
