@@ -44,6 +44,9 @@ def test_depth_of_two_frames_lands_on_one_surface(scenes) -> None:
     surface (a pose off by the stereo half-baseline would show as a 3.4 cm offset)."""
     _, mj_spec = scenes
     poses = mj_spec.poses
+    turn = np.degrees(np.arccos(np.clip((np.trace(poses[0][:3, :3].T @ poses[4][:3, :3]) - 1) / 2,
+                                        -1, 1)))
+    assert turn > 5.0  # the views differ enough for an eye offset not to cancel out
     clouds = []
     for i in (0, 4):
         _, depth, inst, _ = render_frame(mj_spec, poses[i])
@@ -85,15 +88,42 @@ def test_texture_changes_only_the_textured_surface(scenes, renderer: str) -> Non
     pose = base.poses[1]
     rgb_p, _, inst, _ = render_frame(plain, pose)
     rgb_t, _, _, _ = render_frame(textured, pose)
-    floor_idx = [i for i, s in enumerate(base.geometry.structure) if s.label == "floor"][0]
-    # floor pixels: structure (id 0) below the horizon of the walls; use geometry, not colour
     diff = np.abs(rgb_p.astype(int) - rgb_t.astype(int)).sum(axis=-1) > 6
     objects = inst > 0
     assert diff[~objects].mean() > 0.1, "the texture must show on the floor"
     # objects cast no light on each other here, so they look the same with or without it
     # (a few pixels at object borders may differ through anti-aliasing or shadows)
     assert diff[objects].mean() < 0.02
-    assert floor_idx >= 0
+
+
+def test_both_renderers_lay_a_texture_the_same_way(scenes) -> None:
+    """The same texture lands on the same floor points in both renderers: the textured
+    render over the plain one (shading divided out) correlates across renderers, and
+    does not with the texture mirrored."""
+    tex = Texture(procedural_texture("wood", np.random.default_rng(5)), 0.7, "wood#5")
+    mirrored = Texture(tex.image[::-1].copy(), tex.tile_m, "wood#5 mirrored")
+    pose = scenes[0].poses[1]
+
+    def signal(renderer: str, texture: Texture) -> tuple[np.ndarray, np.ndarray]:
+        base = replace(scenes[0], renderer=renderer)
+        plain = render_frame(_floor_textured(base, None), pose)
+        textured = render_frame(_floor_textured(base, texture), pose)
+        grey_p = plain[0].astype(float).mean(-1)
+        grey_t = textured[0].astype(float).mean(-1)
+        z = np.full(grey_p.shape, np.inf)  # world height of each pixel: the floor is z = 0
+        hit = plain[1] > 0
+        z[hit] = backproject(plain[1], base.intrinsics, pose)[:, 2]
+        return grey_t / np.maximum(grey_p, 1.0), (plain[2] == 0) & (grey_p > 20) & (
+            np.abs(z) < 0.01)
+
+    sa, fa = signal("open3d", tex)
+    sb, fb = signal("mujoco", tex)
+    sm, _ = signal("mujoco", mirrored)
+    floor = fa & fb
+    assert floor.mean() > 0.2
+    same = np.corrcoef(sa[floor], sb[floor])[0, 1]
+    assert same > 0.6
+    assert np.corrcoef(sa[floor], sm[floor])[0, 1] < same - 0.2
 
 
 def test_mujoco_scene_bytes_are_identical_for_a_seed(tmp_path: Path) -> None:

@@ -136,4 +136,26 @@ def test_heldout_scene_is_byte_identical_twice(tmp_path: Path) -> None:
     inst = cv2.imread(str(tmp_path / "a" / "gt" / "instances" / "000000.png"),
                       cv2.IMREAD_UNCHANGED)
     assert depth.dtype == np.uint16 and inst is not None
-    assert (depth == 0).mean() > 0.001
+    assert ((depth == 0) & (inst > 0)).mean() > 0.001  # holes on objects, not background
+    graph = json.loads((tmp_path / "a" / "gt" / "scene_graph.json").read_text())
+    sources = graph["provenance"]["asset_sources"].values()
+    assert not any(str(s).startswith("clutter:") for s in sources)  # held-out assets only
+    assert recorded["sensor_model"] and recorded["texture_images"]
+
+
+def test_role_suites_refuse_missing_assets(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                                           ) -> None:
+    from physgraph_core.errors import InputError
+
+    monkeypatch.setenv("PHYSGRAPH_DATA", str(tmp_path / "nowhere"))
+    with pytest.raises(InputError, match="PHYSGRAPH_DATA"):
+        suites.write_suite("heldout", tmp_path / "out", progress=False)
+
+
+def test_recipe_values_are_checked() -> None:
+    from physgraph_core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="renderer"):
+        SceneRecipe("x", seed=1, renderer="povray").options()
+    with pytest.raises(ConfigError, match="texture set"):
+        SceneRecipe("x", seed=1, randomize=True, textures="nope").options()

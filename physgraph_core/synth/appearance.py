@@ -74,11 +74,11 @@ class Appearance:
 class AppearanceOptions:
     """How wide the randomisation of the look is."""
 
-    p_texture_furniture: float = 0.6  # share of furniture meshes that get a texture
+    p_texture_furniture: float = 0.6  # share of furniture parts that get a texture
     p_recolor: float = 0.35  # share of untextured meshes whose colour is redrawn at random
     color_jitter: float = 0.10
     lights: tuple[int, int] = (1, 3)  # inclusive range of directional lights
-    p_shiny: float = 0.3  # share of meshes with a specular highlight
+    p_shiny: float = 0.3  # share of parts with a specular highlight
 
 
 def _unit(v: np.ndarray) -> tuple[float, float, float]:
@@ -107,11 +107,27 @@ def draw_lights(rng: np.random.Generator, count: tuple[int, int]) -> tuple[Light
     return tuple(out)
 
 
+def _part_look(rng: np.random.Generator, library: "TextureLibrary",
+               options: AppearanceOptions) -> tuple[str, Any, float, float]:
+    """One part's draw: ("texture", Texture) with ``p_texture_furniture``, else
+    ("recolor", rgb) with ``p_recolor``, else ("jitter", offset); plus specularity."""
+    if rng.uniform() < options.p_texture_furniture:
+        look: tuple[str, Any] = ("texture", library.draw(rng, "furniture"))
+    elif rng.uniform() < options.p_recolor:
+        look = ("recolor", rng.uniform(0.05, 0.95, 3))
+    else:
+        look = ("jitter", rng.uniform(-options.color_jitter, options.color_jitter, 3))
+    shiny = rng.uniform() < options.p_shiny
+    return (*look, float(rng.uniform(0.3, 0.8)) if shiny else 0.0,
+            float(rng.uniform(16, 96)))
+
+
 def draw_appearance(geometry: "SceneGeometry", rng: np.random.Generator,
                     library: "TextureLibrary",
                     options: AppearanceOptions = AppearanceOptions()) -> Appearance:
-    """A seeded look for every mesh of ``geometry``: floor and walls always textured,
-    furniture textured, recoloured or jittered, some meshes shiny; plus lights."""
+    """A seeded look for every mesh of ``geometry``: floor and walls always textured;
+    each furniture part (all its meshes alike) textured, recoloured or jittered, some
+    parts shiny; plus lights."""
     surfaces: dict[MeshKey, Surface] = {}
     wall_tex = library.draw(rng, "wall")  # one texture for all walls, as in a real room
     for i, s in enumerate(geometry.structure):
@@ -120,25 +136,21 @@ def draw_appearance(geometry: "SceneGeometry", rng: np.random.Generator,
         tint = np.ones(3) - rng.uniform(0.0, 0.25, 3)
         surfaces[(0, i)] = Surface(_color(tint), tex, specular=float(rng.uniform(0, 0.3)))
     for obj in geometry.objects:
-        textured_parts: dict[int, Texture] = {}
+        looks: dict[int, tuple[str, Any, float, float]] = {}  # part id -> its one draw
         for k, (_mesh, color, pid) in enumerate(obj.world_meshes()):
+            if pid not in looks:  # decided on the part's first mesh, for all of them
+                looks[pid] = _part_look(rng, library, options)
+            kind, value, specular, shininess = looks[pid]
             base = np.asarray(color, dtype=np.float64)
-            tex = None
-            if pid in textured_parts:  # one texture per part, all its meshes
-                tex = textured_parts[pid]
-            elif rng.uniform() < options.p_texture_furniture:
-                tex = library.draw(rng, "furniture")
-                textured_parts[pid] = tex
-            if tex is not None:
-                col = 0.55 + 0.45 * base + rng.uniform(-0.05, 0.05, 3)
-            elif rng.uniform() < options.p_recolor:
-                col = rng.uniform(0.05, 0.95, 3)
+            tex = value if kind == "texture" else None
+            if kind == "texture":  # the texture keeps the meshes' own shading apart
+                col = 0.55 + 0.45 * base
+            elif kind == "recolor":
+                col = value
             else:
-                col = base + rng.uniform(-options.color_jitter, options.color_jitter, 3)
-            shiny = rng.uniform() < options.p_shiny
-            surfaces[(obj.id, k)] = Surface(
-                _color(col), tex, specular=float(rng.uniform(0.3, 0.8)) if shiny else 0.0,
-                shininess=float(rng.uniform(16, 96)))
+                col = base + value
+            surfaces[(obj.id, k)] = Surface(_color(col), tex, specular=specular,
+                                            shininess=shininess)
     return Appearance(surfaces, draw_lights(rng, options.lights),
                       ambient=float(rng.uniform(0.2, 0.4)),
                       headlight=float(rng.uniform(0.05, 0.2)))

@@ -82,6 +82,7 @@ def _build(geometry: SceneGeometry) -> _Raycaster:
         tex_idx = np.full(len(rows), -1, dtype=np.int64)
         spec = np.zeros(len(rows), dtype=np.float32)
         shin = np.ones(len(rows), dtype=np.float32)
+        index: dict[int, int] = {}  # id(texture) -> its index: one mask per texture
         for gid, key in enumerate(keys):
             surf = app.surfaces.get(key)
             if surf is None:
@@ -89,8 +90,10 @@ def _build(geometry: SceneGeometry) -> _Raycaster:
             rc.color[gid] = surf.color
             spec[gid], shin[gid] = surf.specular, surf.shininess
             if surf.texture is not None:
-                tex_idx[gid] = len(textures)
-                textures.append(surf.texture)
+                if id(surf.texture) not in index:
+                    index[id(surf.texture)] = len(textures)
+                    textures.append(surf.texture)
+                tex_idx[gid] = index[id(surf.texture)]
         rc.appearance, rc.texture, rc.specular, rc.shininess = app, tex_idx, spec, shin
         rc.textures = textures
     return rc
@@ -153,10 +156,10 @@ def _shade_appearance(rc: _Raycaster, gid: np.ndarray, normals: np.ndarray, rays
     base = rc.color[gid].copy()
     tex = rc.texture[gid]
     pts = rays[..., :3] + dirs * t[..., None]
-    for i, texture in enumerate(rc.textures):
+    for i, texture in enumerate(rc.textures):  # the faces' own normals, as MuJoCo maps them
         sel = tex == i
         if sel.any():
-            base[sel] *= sample(texture, planar_uv(pts[sel], n[sel]))
+            base[sel] *= sample(texture, planar_uv(pts[sel], normals[sel]))
     view = -dirs
     light = np.full(base.shape, app.ambient, dtype=np.float32)
     light += app.headlight * np.clip(np.sum(view * n, axis=-1), 0.0, None)[..., None]
@@ -164,6 +167,7 @@ def _shade_appearance(rc: _Raycaster, gid: np.ndarray, normals: np.ndarray, rays
     highlight = np.zeros(base.shape, dtype=np.float32)
     for li in app.lights:
         ld = np.asarray(li.direction, dtype=np.float32)
+        ld = ld / np.linalg.norm(ld)
         col = np.asarray(li.color, dtype=np.float32) * li.intensity
         light += np.clip(n @ ld, 0.0, None)[..., None] * col
         h = view + ld

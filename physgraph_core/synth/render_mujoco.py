@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..types import Intrinsics
 from .scene import SceneGeometry, SceneSpec
 
@@ -65,8 +66,8 @@ def _renderer(mujoco: Any, model: Any, width: int, height: int) -> Any:
     """mujoco.Renderer, or an error that says how to get an OpenGL context."""
     try:
         return mujoco.Renderer(model, height=height, width=width)
-    except Exception as e:  # mujoco raises FatalError/RuntimeError from the GL layer
-        raise RuntimeError(
+    except (mujoco.FatalError, RuntimeError, AttributeError) as e:  # from the GL layer
+        raise ConfigError(
             f"the MuJoCo renderer could not open an OpenGL context ({e}); set "
             "MUJOCO_GL=egl (or osmesa) before mujoco is first imported, and install "
             "libegl1 (scripts/setup.sh does)") from e

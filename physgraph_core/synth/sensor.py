@@ -8,7 +8,8 @@ itself as a plain dict in a scene recipe.
 
 Defaults are Kinect v1-like: 7.5 cm baseline, disparity in 1/8 px steps (so the depth
 step is z^2 / (8 b f): about 3 mm at 1 m, 2.6 cm at 3 m for f = 580 px), axial noise
-sigma = a + b z^2 after Nguyen, Izadi & Lovell 2012 (0.0012 + 0.0019 (z - 0.4)^2 m).
+sigma = a + b z^2 adapted from Nguyen, Izadi & Lovell 2012 (who fit 0.0012 + 0.0019
+(z - 0.4)^2 m; here 0.0012 + 0.0019 z^2 m, a little noisier near the camera).
 """
 
 from __future__ import annotations

@@ -17,12 +17,16 @@ from pathlib import Path
 from typing import Any
 
 from ..atomic import write_json
+from ..errors import ConfigError, InputError
 from .compose import AssetEntry, ComposeOptions, RandomizeOptions, compose_scene
 from .materials import data_dir
 from .sensor import SensorModel
 from .writer import write_scene
 
 GENERATOR_VERSION = 1
+RANDOMIZE_VERSION = 1  # bump when the randomiser's ranges or draws change
+RENDERERS = ("open3d", "mujoco")
+ROLE_SUITES = ("train", "dev", "heldout")  # these need every asset: no silent drop
 DATA_PREFIX = "$PHYSGRAPH_DATA/"
 
 
@@ -63,6 +67,13 @@ class SceneRecipe:
                              ("textures", None)):
             if d[key] == default:
                 del d[key]
+        # what the flags stand for, so a resumed suite notices when any of it changes
+        if self.randomize:
+            d["randomize_version"] = RANDOMIZE_VERSION
+        if self.textures is not None:
+            d["texture_images"] = list(texture_set(self.textures))
+        if self.sensor:
+            d["sensor_model"] = SensorModel().to_json()
         return d
 
     def options(self) -> ComposeOptions:
@@ -77,9 +88,17 @@ class SceneRecipe:
             extra["min_visible_frames"] = self.min_visible_frames
         if self.visibility_samples is not None:
             extra["visibility_samples"] = self.visibility_samples
+        if self.renderer not in RENDERERS:
+            raise ConfigError(f"renderer {self.renderer!r} of recipe {self.name!r} is not one "
+                              f"of {list(RENDERERS)}")
         if self.randomize:
             images = None if self.textures is None else texture_set(self.textures)
-            extra["randomize"] = RandomizeOptions(texture_images=images)
+            # clutter only beside procedural furniture: a scene of named assets only (the
+            # held-out suite) holds nothing else
+            clutter = RandomizeOptions.clutter if self.procedural else (0, 0)
+            extra["randomize"] = RandomizeOptions(texture_images=images, clutter=clutter)
+        elif self.textures is not None:
+            raise ConfigError(f"recipe {self.name!r}: textures need randomize")
         if self.sensor:
             extra["sensor"] = SensorModel()
         return ComposeOptions(frames=self.frames, width=self.width, height=self.height,
@@ -196,7 +215,7 @@ DEV_RANDOMIZED_SCENES = 8
 
 def texture_set(name: str) -> tuple[str, ...]:
     if name not in TEXTURE_SETS:
-        raise KeyError(f"unknown texture set {name!r}; known: {sorted(TEXTURE_SETS)}")
+        raise ConfigError(f"unknown texture set {name!r}; known: {sorted(TEXTURE_SETS)}")
     return TEXTURE_SETS[name]
 
 
@@ -292,6 +311,12 @@ def write_suite(name: str, out: Path, progress: bool = True, count: int | None =
     out.mkdir(parents=True, exist_ok=True)
     scenes = []
     for recipe in suite_recipes(name, count):
+        if name in ROLE_SUITES:
+            missing = [a for a in recipe.assets if not resolve_asset(a).is_file()]
+            if missing:
+                raise InputError(f"suite {name!r} needs every one of its assets; missing "
+                                 f"{missing} (point PHYSGRAPH_DATA at the shared data "
+                                 "folder)", path=data_dir())
         recipe = _available(recipe)
         entries, full = recipe_entries(recipe)
         folder = out / recipe.name
