@@ -1,0 +1,1 @@
+"""Learned perception: per-pixel training targets, model, training and export (issue 16)."""
