@@ -14,9 +14,12 @@ import json
 import time
 import traceback
 from pathlib import Path
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from .atomic import write_json
+
+T = TypeVar("T")
 
 STATUS_FILE = "status.json"
 SWEEP_FILE = "sweep.json"
@@ -56,6 +59,41 @@ def mark_failed(folder: Path, digest: str, started: float, exc: BaseException) -
         "error": {"type": type(exc).__name__, "message": str(exc),
                   "traceback": "".join(traceback.format_exception(exc))},
     })
+
+
+def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
+                 work: Callable[[str], T], status: dict[str, int]) -> tuple[T, str, float] | None:
+    """One Hydra job with its ``status.json``: skip it when a resumed sweep already did
+    it with this config, else mark it running, run ``work(digest)`` and return (its
+    result, the config digest, the start time). A failure is recorded in ``status.json`` and
+    ``status["code"]`` set to 2; in a sweep the other jobs go on (None is returned), a
+    single run stops with one line for our own errors and a traceback for others. The
+    caller marks the job done (``mark_done``) when it really is."""
+    import sys
+
+    from .errors import PhysGraphError
+
+    digest, started = "", time.perf_counter()
+    try:  # resolving the config may fail too (an unset ${oc.env:...}): recorded
+        digest = digest_of()
+        if multirun and is_done(out_dir, digest):
+            print(f"physgraph: {out_dir}: done before with this config, kept")
+            return None
+        started = mark_running(out_dir, digest)
+        return work(digest), digest, started
+    except Exception as exc:  # noqa: BLE001 - recorded in status.json; see below
+        mark_failed(out_dir, digest, started, exc)
+        status["code"] = 2
+        if not isinstance(exc, PhysGraphError):
+            if multirun:  # the other runs of the sweep go on; the traceback is kept
+                print(f"physgraph: run {out_dir} failed: {type(exc).__name__}: {exc}",
+                      file=sys.stderr)
+                return None
+            raise
+        print(f"physgraph: error: {exc}", file=sys.stderr)
+        if multirun:
+            return None
+        raise SystemExit(2) from None
 
 
 def summarise_sweep(sweep_dir: Path, since: float | None = None) -> dict[str, Any]:

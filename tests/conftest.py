@@ -12,7 +12,7 @@ REPO = Path(__file__).resolve().parents[1]
 # Fixture modules, one per backend family, so their tiny test models are shared by the
 # family's tests and the conformance test (fixtures named ``conformance_<kind>_<name>``).
 pytest_plugins = ["fixtures_onnx", "fixtures_embedders", "fixtures_detectors", "fixtures_maps",
-                  "fixtures_part_segmenters", "fixtures_litellm"]
+                  "fixtures_part_segmenters", "fixtures_litellm", "fixtures_learned"]
 os.environ.setdefault("PHYSGRAPH_DATA", str(REPO.parent / "shared" / "data"))
 
 

@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from ..atomic import write_json
-from ..errors import ConfigError, InputError, PhysGraphError
+from ..errors import ConfigError, InputError
 from ..interfaces import DataSource, SceneCollection
 from ..metrics import evaluate_job
 from ..metrics.pooled import pool_metrics
@@ -37,7 +37,7 @@ from ..provenance import (
     seed_everything,
 )
 from ..registry import MULTI_KINDS, Registry, load_registry
-from ..sweep import FAILED_RUNS, is_done, mark_done, mark_failed, mark_running
+from ..sweep import FAILED_RUNS, is_done, mark_done, mark_failed, mark_running, run_recorded
 from ..types import SceneGraph
 
 log = logging.getLogger("physgraph")
@@ -227,30 +227,17 @@ def hydra_entry(argv: list[str]) -> int:
     def _main(cfg: DictConfig) -> None:
         out_dir = Path(HydraConfig.get().runtime.output_dir)
         multirun = HydraConfig.get().mode.name == "MULTIRUN"
-        digest, started = "", time.perf_counter()
-        try:  # resolving the config may fail too (an unset ${oc.env:...}): recorded
+        def digest_of() -> str:
             config = OmegaConf.to_container(cfg, resolve=True)
             assert isinstance(config, dict)
-            digest = config_digest(config, input=input_fingerprint(
+            return config_digest(config, input=input_fingerprint(
                 OmegaConf.select(cfg, "dataset.path", default=None)))
-            if multirun and is_done(out_dir, digest):  # a resumed sweep keeps finished runs
-                print(f"physgraph: {out_dir}: done before with this config, kept")
-                return
-            started = mark_running(out_dir, digest)
-            result = run_job(cfg, out_dir, registry, digest)
-        except Exception as exc:  # noqa: BLE001 - recorded in status.json; see below
-            mark_failed(out_dir, digest, started, exc)
-            status["code"] = 2
-            if not isinstance(exc, PhysGraphError):
-                if multirun:  # the other runs of the sweep go on; the traceback is kept
-                    print(f"physgraph: run {out_dir} failed: {type(exc).__name__}: {exc}",
-                          file=sys.stderr)
-                    return
-                raise
-            print(f"physgraph: error: {exc}", file=sys.stderr)
-            if multirun:
-                return
-            raise SystemExit(2) from None
+
+        done = run_recorded(out_dir, multirun, digest_of,
+                            lambda digest: run_job(cfg, out_dir, registry, digest), status)
+        if done is None:
+            return
+        result, digest, started = done
         mark_done(out_dir, digest, started)
         from .summary import print_summary
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import PhysGraphError
 
-USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench,query,report} ...
+USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench,query,report,train} ...
 
   run [OVERRIDES...] [-m]   compose conf/config.yaml with Hydra overrides and build a scene graph
   demo [--out DIR]          render the procedural demo scene and run the offline pipeline on it
@@ -20,6 +20,8 @@ USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench,q
   query RUN_DIR "TASK" [--reasoner offline|litellm] [--top-k K] [--json]
                             the parts, interaction point and joint for a task
   report SWEEP_DIR [--out DIR]   one table (Markdown + CSV) and plots over a sweep's runs
+  train [OVERRIDES...] [-m] compose conf/train.yaml, fine-tune the learned perception model on
+                            the train suite (resumable), write model.onnx + model.json
 """
 
 # Subcommands that live in their own module: name -> module under physgraph_core.cli whose
@@ -31,6 +33,7 @@ MODULE_COMMANDS = {
     "bench": "bench_cmd",
     "query": "query_cmd",
     "report": "report_cmd",
+    "train": "train_cmd",
 }
 
 

@@ -18,3 +18,7 @@ def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
     from . import yolo_world  # ultralytics is imported only when the detector is built
 
     yolo_world.register(registry)
+
+    from ..learned import detector as learned  # onnxruntime is imported only when built
+
+    learned.register(registry)

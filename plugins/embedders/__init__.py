@@ -17,3 +17,7 @@ def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
     from . import onnx_embedder
 
     onnx_embedder.register(registry)
+
+    from ..learned import embedder as learned  # onnxruntime is imported only when built
+
+    learned.register(registry)

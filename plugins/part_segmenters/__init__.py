@@ -13,3 +13,7 @@ def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
     from . import sam  # onnxruntime is imported only when the segmenter is built
 
     sam.register(registry)
+
+    from ..learned import part_segmenter as learned  # onnxruntime is imported only when built
+
+    learned.register(registry)

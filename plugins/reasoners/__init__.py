@@ -9,3 +9,7 @@ def physgraph_register(registry) -> None:  # type: ignore[no-untyped-def]
 
     rules.register(registry)
     litellm_reasoner.register(registry)
+
+    from ..learned import reasoner as learned  # onnxruntime is imported only when built
+
+    learned.register(registry)
