@@ -241,3 +241,15 @@ def test_sweep_trains_each_job_and_keeps_heldout_out_of_its_metrics(tmp_path: Pa
     assert held["n_frames"] == 2 and "dev" in card["metrics"]
     # what a sweep is chosen on (metrics.json, `physgraph report`) holds no heldout figure
     assert set(json.loads((sweep / "0" / "metrics.json").read_text())) == {"dev"}
+
+
+def test_shipped_config_resolves_its_interpolations(tmp_path: Path) -> None:
+    """conf/train.yaml's own defaults validate: data.dir = outputs/suites/${data.suite}
+    resolves against the whole config, not the section alone."""
+    from omegaconf import OmegaConf
+
+    from physgraph_plugins.learned.train_app import train_job
+
+    cfg = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml")
+    job = train_job(cfg, tmp_path)
+    assert job.data.dir == "outputs/suites/train"

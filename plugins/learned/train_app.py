@@ -101,7 +101,9 @@ def parse_size(text: Any, key: str) -> tuple[int, int]:
 
 
 def _section(cls: type, node: Any, key: str) -> Any:
-    try:
+    try:  # resolved where it sits, so ${data.suite} still finds the whole config
+        if isinstance(node, DictConfig):
+            node = OmegaConf.to_container(node, resolve=True)
         merged = OmegaConf.merge(OmegaConf.structured(cls), node or {})
         return OmegaConf.to_object(merged)
     except OmegaConfBaseException as exc:
