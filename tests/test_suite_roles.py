@@ -159,3 +159,15 @@ def test_recipe_values_are_checked() -> None:
         SceneRecipe("x", seed=1, renderer="povray").options()
     with pytest.raises(ConfigError, match="texture set"):
         SceneRecipe("x", seed=1, randomize=True, textures="nope").options()
+
+
+def test_image_textures_without_the_data_folder_name_it(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    from physgraph_core.errors import InputError
+
+    monkeypatch.setenv("PHYSGRAPH_DATA", str(tmp_path / "nowhere"))
+    entries, recipe = recipe_entries(SceneRecipe("r", seed=3))
+    opts = ComposeOptions(frames=2, width=64, height=48,
+                          randomize=RandomizeOptions(texture_images=TEXTURE_SETS["train"]))
+    with pytest.raises(InputError, match="PHYSGRAPH_DATA"):
+        compose_scene(3, entries, opts)

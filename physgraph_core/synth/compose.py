@@ -462,6 +462,9 @@ def _compose_once(seed: int, attempt: int, entries: list[AssetEntry], options: C
     if rnd is not None:
         from .textures import TextureLibrary
 
+        if rnd.texture_images and not data_dir().is_dir():
+            raise InputError("image textures were asked for but the shared data folder is "
+                             "absent (point PHYSGRAPH_DATA at it)", path=data_dir())
         library = TextureLibrary(data_dir(), images=rnd.texture_images)
         look = draw_appearance(spec.geometry, np.random.default_rng([seed, attempt, 15]),
                                library, rnd.appearance)
