@@ -11,10 +11,11 @@ same config digest. ``SweepSummary`` (a Hydra callback in ``conf/config.yaml``) 
 from __future__ import annotations
 
 import json
+import sys
 import time
 import traceback
-from pathlib import Path
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 from .atomic import write_json
@@ -69,8 +70,6 @@ def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
     ``status["code"]`` set to 2; in a sweep the other jobs go on (None is returned), a
     single run stops with one line for our own errors and a traceback for others. The
     caller marks the job done (``mark_done``) when it really is."""
-    import sys
-
     from .errors import PhysGraphError
 
     digest, started = "", time.perf_counter()
@@ -94,6 +93,20 @@ def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
         if multirun:
             return None
         raise SystemExit(2) from None
+
+
+def call_hydra(task: Any, prog: str, argv: list[str], status: dict[str, int]) -> int:
+    """Run a ``hydra.main`` task with ``argv`` as its command line; the exit code is 2
+    when any job failed (a sweep's runs may have run in other processes, joblib or ray:
+    SweepSummary read their status files in this one), else ``status["code"]``."""
+    saved = sys.argv
+    sys.argv = [prog, *argv]
+    FAILED_RUNS.clear()
+    try:
+        task()
+    finally:
+        sys.argv = saved
+    return 2 if FAILED_RUNS else status["code"]
 
 
 def summarise_sweep(sweep_dir: Path, since: float | None = None) -> dict[str, Any]:

@@ -37,7 +37,7 @@ from ..provenance import (
     seed_everything,
 )
 from ..registry import MULTI_KINDS, Registry, load_registry
-from ..sweep import FAILED_RUNS, is_done, mark_done, mark_failed, mark_running, run_recorded
+from ..sweep import call_hydra, is_done, mark_done, mark_failed, mark_running, run_recorded
 from ..types import SceneGraph
 
 log = logging.getLogger("physgraph")
@@ -227,6 +227,7 @@ def hydra_entry(argv: list[str]) -> int:
     def _main(cfg: DictConfig) -> None:
         out_dir = Path(HydraConfig.get().runtime.output_dir)
         multirun = HydraConfig.get().mode.name == "MULTIRUN"
+
         def digest_of() -> str:
             config = OmegaConf.to_container(cfg, resolve=True)
             assert isinstance(config, dict)
@@ -243,16 +244,8 @@ def hydra_entry(argv: list[str]) -> int:
 
         print_summary(result)
 
-    saved = sys.argv
-    sys.argv = ["physgraph run", *argv]
-    FAILED_RUNS.clear()
-    try:
-        _main()
-    finally:
-        sys.argv = saved
-    # a sweep's runs may have run in other processes (joblib, ray): SweepSummary read
-    # their status files in this one
-    return 2 if FAILED_RUNS else status["code"]
+    return call_hydra(_main, "physgraph run", argv, status)
+
 
 
 __all__ = ["MULTI_KINDS", "RunResult", "hydra_entry", "run_job"]

@@ -11,7 +11,6 @@ Errors a user can cause print one line naming the key or file, as ``run`` does.
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -58,7 +57,7 @@ def hydra_entry(argv: list[str]) -> int:
 
     from ..atomic import write_json
     from ..provenance import config_digest
-    from ..sweep import FAILED_RUNS, STATUS_FILE, mark_done, run_recorded
+    from ..sweep import STATUS_FILE, call_hydra, mark_done, run_recorded
 
     status = {"code": 0}
 
@@ -66,6 +65,7 @@ def hydra_entry(argv: list[str]) -> int:
     def _main(cfg: DictConfig) -> None:
         out_dir = Path(HydraConfig.get().runtime.output_dir)
         multirun = HydraConfig.get().mode.name == "MULTIRUN"
+
         def digest_of() -> str:
             config = OmegaConf.to_container(cfg, resolve=True)
             assert isinstance(config, dict)
@@ -84,14 +84,7 @@ def hydra_entry(argv: list[str]) -> int:
                                                "seconds": time.perf_counter() - started})
         _report(card, out_dir)
 
-    saved = sys.argv
-    sys.argv = ["physgraph train", *argv]
-    FAILED_RUNS.clear()
-    try:
-        _main()
-    finally:
-        sys.argv = saved
-    return 2 if FAILED_RUNS else status["code"]
+    return call_hydra(_main, "physgraph train", argv, status)
 
 
 def main(cmd: str, argv: list[str]) -> int:

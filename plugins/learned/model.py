@@ -22,12 +22,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from .instances import group_instances
+from .pooling import masked_average_pool
 
 __all__ = [
     "DEPTH_SCALE", "OFFSET_SCALE", "OUTPUTS", "RGB_MEAN", "RGB_STD", "PerceptionNet",
@@ -187,21 +187,3 @@ class PerceptionNet(nn.Module):
         }
 
 
-def masked_average_pool(features: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """The L2-normalised mean of ``features`` (C, hf, wf) over ``mask`` (H, W), any size.
-
-    Each mask pixel weighs the feature cell it falls in, so a mask at image resolution
-    pools features at stride 16 without resizing either. An empty mask gives zeros.
-    """
-    feat = np.asarray(features, dtype=np.float32)
-    m = np.asarray(mask, dtype=bool)
-    c, hf, wf = feat.shape
-    hm, wm = m.shape
-    ys, xs = np.nonzero(m)
-    if len(ys) == 0:
-        return np.zeros(c, dtype=np.float32)
-    cell = (ys * hf // hm) * wf + (xs * wf // wm)
-    weight = np.bincount(cell, minlength=hf * wf).astype(np.float32)
-    vec = feat.reshape(c, -1) @ weight
-    norm = float(np.linalg.norm(vec))
-    return (vec / norm).astype(np.float32) if norm > 0 else vec.astype(np.float32)

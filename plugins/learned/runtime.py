@@ -19,15 +19,12 @@ embeddings. The stage backends never touch onnxruntime themselves.
 Errors are one line naming the fix: a missing model file names the file, ``physgraph
 train`` and ``<stage>.model=PATH``; a missing onnxruntime names ``pip install
 'physgraph[learned]'``. The session is opened with ``plugins/onnx_session.py`` like every
-other ONNX backend. Instance grouping is ``model.group_instances`` (numpy), whose module
-imports torch at the top, so the first frame with instances imports torch (about 2 s);
-masked average pooling is recomputed here in numpy (same definition as
-``model.masked_average_pool``).
+other ONNX backend. Instance grouping (``instances.py``) and mask pooling
+(``pooling.py``) are numpy only, so serving imports no torch.
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import threading
 from collections import OrderedDict
@@ -42,6 +39,8 @@ import numpy as np
 
 from physgraph_core.errors import ConfigError
 from physgraph_core.types import Frame
+
+from .pooling import cell_index, cell_mean, masked_average_pool
 
 __all__ = [
     "DEFAULT_MODEL", "INSTALL_HINT", "FrameOutputs", "LearnedRuntime", "best_class",
@@ -88,16 +87,6 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 def _softmax(x: np.ndarray, axis: int = 0) -> np.ndarray:
     e = np.exp(x - x.max(axis=axis, keepdims=True))
     return (e / e.sum(axis=axis, keepdims=True)).astype(np.float32)
-
-
-@functools.lru_cache(maxsize=16)
-def _cell_index(H: int, W: int, h: int, w: int) -> np.ndarray:
-    """(H, W) read-only map of frame pixel -> cell index on an (h, w) grid (floor mapping)."""
-    rows = (np.arange(H, dtype=np.int64) * h // H) * w
-    cols = np.arange(W, dtype=np.int64) * w // W
-    index = rows[:, None] + cols[None, :]
-    index.setflags(write=False)
-    return index
 
 
 def best_class(dist: np.ndarray) -> tuple[int, float]:
@@ -204,18 +193,13 @@ class FrameOutputs:
     def cells(self, grid_shape: tuple[int, int]) -> np.ndarray:
         """(H, W) int64: the index (r * w + c) of each frame pixel's cell on an (h, w) grid."""
         W, H = self.frame_size
-        return _cell_index(H, W, int(grid_shape[0]), int(grid_shape[1]))
+        return cell_index(H, W, int(grid_shape[0]), int(grid_shape[1]))
 
     def pool(self, name: str, mask: np.ndarray) -> np.ndarray:
         """(C,) mean of output ``name`` over the pixels of ``mask`` (frame resolution),
         each pixel taking its grid cell's value; zeros for an empty mask."""
         grid = self._map(name)
-        flat = grid.reshape(grid.shape[0], -1)
-        cells = self.cells(grid.shape[1:])[np.asarray(mask, bool)]
-        if len(cells) == 0:
-            return np.zeros(grid.shape[0], np.float32)
-        weight = np.bincount(cells, minlength=flat.shape[1]).astype(np.float32)
-        return (flat @ weight / len(cells)).astype(np.float32)
+        return cell_mean(grid, mask, self.cells(grid.shape[1:]))
 
     def pool_labels(self, name: str, labels: np.ndarray) -> np.ndarray:
         """(K + 1, C): ``pool`` over every id 0..K of a label image at once (zeros where
@@ -231,17 +215,11 @@ class FrameOutputs:
         return (counts @ flat.T / sizes).astype(np.float32)
 
     def embedding(self, mask: np.ndarray) -> np.ndarray:
-        """Masked average pooling of ``features`` over ``mask``: the L2-normalised mean of
-        the features each mask pixel falls in (``model.masked_average_pool``, computed
-        without torch); zeros for an empty mask."""
-        feat = np.asarray(self.features, np.float32)
-        cells = self.cells(feat.shape[1:])[np.asarray(mask, bool)]
-        if len(cells) == 0:
-            return np.zeros(feat.shape[0], np.float32)
-        weight = np.bincount(cells, minlength=feat.shape[1] * feat.shape[2]).astype(np.float32)
-        vec = feat.reshape(feat.shape[0], -1) @ weight
-        norm = float(np.linalg.norm(vec))
-        return (vec / norm).astype(np.float32) if norm > 0 else vec.astype(np.float32)
+        """Masked average pooling of ``features`` over ``mask`` (``pooling.py``, the
+        paper's MAP); zeros for an empty mask."""
+        feat = self._map("features")
+        return masked_average_pool(feat, mask, self.cells(feat.shape[1:]))
+
 
 class LearnedRuntime:
     """One onnxruntime session on one PerceptionNet export, with a per-frame output cache."""
