@@ -8,7 +8,8 @@ paper's metrics against the scene's ground truth. Runs go in a fresh process eac
 (``isolate``) so the peak memory is that run's own. The ``scaling`` pair (a room with
 ~10 objects, a hall with ~100) gives the cost per frame against map size.
 
-A bench runs *rows* (detector / part segmenter pairs) on one or more *suites*. The default
+A bench runs *rows* (detector / part segmenter, optionally embedder / reasoner) on one or
+more *suites*. The default
 rows are the default pipeline (``geometric/geometric``) and the ``oracle/oracle`` row
 (ground-truth object and part masks) beside it, so a figure's perception error and its
 reasoning error can be told apart; several suites (e.g. ``dev heldout``) are reported side
@@ -36,47 +37,61 @@ BASELINE_STRIDE = 5  # every 5th frame: the baseline's whole-room masks are slow
 STAGES = ("load", "detect", "embed", "lift", "associate")
 
 
+DEFAULT_EMBEDDER = "color_hist"  # the offline pipeline's (conf/config.yaml)
+DEFAULT_REASONER = "rules"
+
+
 class BenchRow(NamedTuple):
-    """One row of the bench tables: the detector and the part segmenter it runs with."""
+    """One row of the bench tables: the backends of the stages a bench compares. The
+    embedder and reasoner default to the offline pipeline's (``color_hist``, ``rules``)
+    and are left out of the label then, so the two-stage rows keep their old names."""
 
     detector: str
     part_segmenter: str
+    embedder: str = DEFAULT_EMBEDDER
+    reasoner: str = DEFAULT_REASONER
 
     @property
     def label(self) -> str:
-        return f"{self.detector}/{self.part_segmenter}"
+        tail = ([self.embedder, self.reasoner] if (self.embedder, self.reasoner)
+                != (DEFAULT_EMBEDDER, DEFAULT_REASONER) else [])
+        return "/".join([self.detector, self.part_segmenter, *tail])
 
 
+ROW_STAGES = ("detector", "part_segmenter", "embedder", "reasoner")  # BenchRow's fields
+ROW_FORMAT = "DETECTOR/PART_SEGMENTER[/EMBEDDER[/REASONER]]"
 DEFAULT_ROWS = (BenchRow("geometric", "geometric"),)  # the default pipeline
 ORACLE_ROW = BenchRow("oracle", "oracle")  # ground-truth masks: reasoning errors alone
 
 
 def parse_row(text: str | BenchRow, flag: str = "--rows") -> BenchRow:
-    """``"oracle/oracle"`` -> ``BenchRow("oracle", "oracle")``; a malformed string raises a
-    ValueError naming ``flag`` (the CLI's option), so the user knows what to fix."""
+    """``"oracle/oracle"`` -> ``BenchRow("oracle", "oracle")``, ``"learned/learned/learned/
+    learned_rules"`` -> all four stages; a malformed string raises a ValueError naming
+    ``flag`` (the CLI's option), so the user knows what to fix."""
     if isinstance(text, BenchRow):
         return text
-    parts = str(text).split("/")
-    if len(parts) != 2 or not all(p.strip() for p in parts):
-        raise ValueError(f"{flag}: {text!r} is not DETECTOR/PART_SEGMENTER "
+    parts = [p.strip() for p in str(text).split("/")]
+    if not 2 <= len(parts) <= 4 or not all(parts):
+        raise ValueError(f"{flag}: {text!r} is not {ROW_FORMAT} "
                          f"(e.g. geometric/geometric or oracle/oracle)")
-    return BenchRow(parts[0].strip(), parts[1].strip())
+    return BenchRow(*parts)
 
 
 def resolve_rows(rows: Iterable[str | BenchRow] | None = None,
                  detectors: Sequence[str] | None = None, part_segmenter: str | None = None,
                  oracle_row: bool = True) -> list[BenchRow]:
-    """The rows a bench runs. ``rows`` (``det/seg`` strings) win; the legacy ``detectors``
-    and ``part_segmenter`` give exactly the rows ``det/part_segmenter`` (the old bench);
-    neither gives ``DEFAULT_ROWS``. ``oracle_row`` appends ``oracle/oracle`` to ``rows``
-    and to the default (not to the legacy form, whose output stays as it was)."""
+    """The rows a bench runs. ``rows`` (``det/seg[/emb[/reasoner]]`` strings) win; the
+    legacy ``detectors`` and ``part_segmenter`` give exactly the rows ``det/part_segmenter``
+    (the old bench); neither gives ``DEFAULT_ROWS``. ``oracle_row`` appends
+    ``oracle/oracle`` to ``rows`` and to the default (not to the legacy form, whose output
+    stays as it was)."""
     legacy = detectors is not None or part_segmenter is not None
     if rows is not None and legacy:
         raise ValueError("--rows replaces --detectors/--part-segmenter: give one or the other")
     if rows is not None:
         out = [parse_row(r) for r in rows]
         if not out:
-            raise ValueError("--rows: give at least one DETECTOR/PART_SEGMENTER")
+            raise ValueError(f"--rows: give at least one {ROW_FORMAT}")
     elif legacy:
         out = [BenchRow(d, part_segmenter or "geometric")
                for d in (detectors if detectors is not None else DEFAULT_DETECTORS)]
@@ -91,12 +106,12 @@ def resolve_rows(rows: Iterable[str | BenchRow] | None = None,
 
 
 def check_rows(rows: Sequence[BenchRow]) -> None:
-    """Fail before any scene is made if a row names a detector or part segmenter that is
-    not installed (a typo would otherwise surface minutes later, in a worker)."""
+    """Fail before any scene is made if a row names a backend that is not installed (a
+    typo would otherwise surface minutes later, in a worker)."""
     from .registry import load_registry
 
     reg = load_registry()
-    for kind, pick in (("detector", 0), ("part_segmenter", 1)):
+    for pick, kind in enumerate(ROW_STAGES):
         known = reg.names(kind)
         for row in rows:
             if row[pick] not in known:
@@ -104,22 +119,24 @@ def check_rows(rows: Sequence[BenchRow]) -> None:
                                  f"{row.label!r} (known: {', '.join(sorted(known))})")
 
 
-def _components(detector: str, part_segmenter: str = "geometric") -> Any:
+def _components(detector: str, part_segmenter: str = "geometric",
+                embedder: str = DEFAULT_EMBEDDER, reasoner: str = DEFAULT_REASONER) -> Any:
     from .pipeline.run import Components
     from .registry import load_registry
 
     reg = load_registry()
     return Components(reg.create("detector", {"name": detector}, "detector"),
-                      reg.create("embedder", {"name": "color_hist"}, "embedder"),
+                      reg.create("embedder", {"name": embedder}, "embedder"),
                       reg.create("map", {"name": "gaussian"}, "map"),
                       reg.create("part_segmenter", {"name": part_segmenter}, "part_segmenter"),
-                      reg.create("reasoner", {"name": "rules"}, "reasoner"))
+                      reg.create("reasoner", {"name": reasoner}, "reasoner"))
 
 
 def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int = 1,
-              part_segmenter: str = "geometric") -> dict[str, Any]:
-    """One benchmark run: timings, memory and metrics for ``detector`` on a scene (every
-    ``stride``-th frame)."""
+              part_segmenter: str = "geometric", embedder: str = DEFAULT_EMBEDDER,
+              reasoner: str = DEFAULT_REASONER) -> dict[str, Any]:
+    """One benchmark run: timings, memory and metrics of one row's backends on a scene
+    (every ``stride``-th frame)."""
     from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
 
     from .metrics import evaluate
@@ -128,7 +145,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
     from .point_sets import graph_points
 
     src = SceneFolderSource(SceneFolderConfig(path=scene_dir, stride=stride))
-    comps = _components(detector, part_segmenter)
+    comps = _components(detector, part_segmenter, embedder, reasoner)
     src.load_gt_ids = comps.need_ground_truth_ids()
     builder = SceneGraphBuilder(comps, up=src.up, frame_lookup=src.frame)
     load_s = 0.0
@@ -150,6 +167,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
     stage["load"] = 1000.0 * load_s / n
     out: dict[str, Any] = {
         "scene": Path(scene_dir).name, "detector": detector, "part_segmenter": part_segmenter,
+        "embedder": embedder, "reasoner": reasoner,
         "frames": len(src),
         "stride": stride,
         "fps": len(src) / perception_s if perception_s > 0 else None,
@@ -232,11 +250,13 @@ def export_and_actuate(graph: Any, scene: str) -> dict[str, Any]:
 
 
 def _isolated(scene_dir: str, detector: str, reasoning: bool, stride: int = 1,
-              part_segmenter: str = "geometric") -> dict[str, Any]:
+              part_segmenter: str = "geometric", embedder: str = DEFAULT_EMBEDDER,
+              reasoner: str = DEFAULT_REASONER) -> dict[str, Any]:
     """``run_scene`` in a fresh process, so ``peak_rss_mb`` is that run's alone."""
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(1) as pool:
-        return pool.apply(run_scene, (scene_dir, detector, reasoning, stride, part_segmenter))
+        return pool.apply(run_scene, (scene_dir, detector, reasoning, stride, part_segmenter,
+                                      embedder, reasoner))
 
 
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -359,12 +379,12 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
                 if progress:
                     print(f"[bench] {suite}/{recipe.name} row={row.label}")
                 runs[row].append(run(str(data / suite / recipe.name), row.detector,
-                                     reasoning, 1, row.part_segmenter))
+                                     reasoning, 1, row.part_segmenter, row.embedder,
+                                     row.reasoner))
         entry: dict[str, Any] = {
             "scene_names": [r.name for r in recipes],
-            "rows": {row.label: {"detector": row.detector,
-                                 "part_segmenter": row.part_segmenter,
-                                 **summarise(rs), "scenes": rs} for row, rs in runs.items()},
+            "rows": {row.label: {**row._asdict(), **summarise(rs), "scenes": rs}
+                     for row, rs in runs.items()},
         }
         if base:
             entry["baseline"] = _baseline(run, suite, recipes, data, base, baseline_stride,
@@ -377,16 +397,16 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
         result.update({
             "suite": names[0],
             "part_segmenter": bench_rows[0].part_segmenter,
-            **{k: v for k, v in first.items()
-               if k not in ("scenes", "detector", "part_segmenter")},
+            **{k: v for k, v in first.items() if k != "scenes" and k not in ROW_STAGES},
             "detectors": {keys[r]: entry["rows"][r.label] for r in bench_rows},
         })
         if "baseline" in entry:
             result["baseline"] = entry["baseline"]
     if _default_on(scaling, len(names)):
         write_suite("scaling", data / "scaling", progress=progress)
-        scale_rows = [run(str(data / "scaling" / r.name), bench_rows[0].detector, False, 1,
-                          bench_rows[0].part_segmenter)
+        head = bench_rows[0]
+        scale_rows = [run(str(data / "scaling" / r.name), head.detector, False, 1,
+                          head.part_segmenter, head.embedder, head.reasoner)
                       for r in suite_recipes("scaling")]
         small, large = scale_rows[0], scale_rows[-1]
         result["scaling"] = {

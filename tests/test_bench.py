@@ -166,9 +166,16 @@ def test_side_by_side_table_from_a_result_dict() -> None:
 def test_rows_parse_and_resolve() -> None:
     assert parse_row("oracle/oracle") == ORACLE_ROW == BenchRow("oracle", "oracle")
     assert parse_row(" geometric / sam ").label == "geometric/sam"
-    for bad in ("oracle", "a/b/c", "/geometric", "oracle/", ""):
+    for bad in ("oracle", "a/b/c/d/e", "/geometric", "oracle/", "a//c", ""):
         with pytest.raises(ValueError, match="--rows.*DETECTOR/PART_SEGMENTER"):
             parse_row(bad)
+    # embedder and reasoner: the offline defaults unless named, and named in the label then
+    assert parse_row("a/b/color_hist/rules") == BenchRow("a", "b")
+    three = parse_row("learned/learned/learned")
+    assert (three.embedder, three.reasoner) == ("learned", "rules")
+    assert three.label == "learned/learned/learned/rules"
+    four = parse_row("learned/learned/learned/learned_rules")
+    assert four.reasoner == "learned_rules" and parse_row(four.label) == four
     # default: the default pipeline and the oracle row beside it
     assert resolve_rows() == [BenchRow("geometric", "geometric"), ORACLE_ROW]
     assert resolve_rows(["oracle/geometric"]) == [BenchRow("oracle", "geometric"), ORACLE_ROW]
@@ -281,3 +288,13 @@ def test_bench_cli_suites_rows_on_ci(tmp_path: Path, ci_data: Path,
     assert line["false_joints_per_scene"] == pytest.approx(
         sum(r["false_joints"] for r in row["scenes"]) / 3)
     assert line["objects_r3"] == row["scene_graph"]["objects"]["recall"]["3"] > 0
+
+
+def test_check_rows_names_the_unknown_stage_backend() -> None:
+    from physgraph_core.benchmark import check_rows
+
+    check_rows([BenchRow("geometric", "geometric"), ORACLE_ROW])  # installed: no error
+    with pytest.raises(ValueError, match="unknown embedder 'nope'.*geometric/geometric/nope"):
+        check_rows([parse_row("geometric/geometric/nope")])
+    with pytest.raises(ValueError, match="unknown reasoner 'nah'"):
+        check_rows([parse_row("geometric/geometric/color_hist/nah")])

@@ -149,7 +149,7 @@ def _row_arg(text: str) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ..benchmark import BASELINE, BASELINE_STRIDE
+    from ..benchmark import BASELINE, BASELINE_STRIDE, ROW_FORMAT
     from ..synth.suites import SUITES
 
     names = sorted(SUITES)
@@ -162,8 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--data", type=Path, default=None,
                     help="where the suites are (made there if missing; default OUT/data)")
     ap.add_argument("--rows", nargs="+", type=_row_arg, default=None,
-                    metavar="DETECTOR/PART_SEGMENTER",
-                    help="rows to run (default geometric/geometric); oracle/oracle is "
+                    metavar=ROW_FORMAT,
+                    help="rows to run (default geometric/geometric; the embedder and "
+                         "reasoner default to color_hist and rules); oracle/oracle is "
                          "always added unless --no-oracle-row")
     ap.add_argument("--no-oracle-row", action="store_true",
                     help="do not add the oracle/oracle row (ground-truth masks)")

@@ -57,13 +57,14 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-import cv2
 import numpy as np
 from scipy import ndimage
 
 from physgraph_core.errors import InputError, PhysGraphError
 from physgraph_core.point_sets import load_points
 from physgraph_core.types import AABB, Intrinsics, Joint, SceneGraph
+
+from .inputs import resize_nearest, resize_rgb
 
 # --- class tables -------------------------------------------------------------------------
 
@@ -422,14 +423,6 @@ def outline(ids: np.ndarray) -> np.ndarray:
     return out.astype(np.uint8)
 
 
-def _nearest(img: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Nearest-neighbour resize by pixel centres (exact for any dtype)."""
-    h, w = img.shape[:2]
-    ys = np.minimum(((np.arange(height) + 0.5) * h / height).astype(np.int64), h - 1)
-    xs = np.minimum(((np.arange(width) + 0.5) * w / width).astype(np.int64), w - 1)
-    return img[ys[:, None], xs[None, :]]
-
-
 def _resized_intrinsics(k: Intrinsics, width: int, height: int) -> Intrinsics:
     sx, sy = width / k.width, height / k.height
     return Intrinsics(width, height, k.fx * sx, k.fy * sy, (k.cx + 0.5) * sx - 0.5,
@@ -579,10 +572,10 @@ class SceneTargets:
             w, h = int(size[0]), int(size[1])
             if w <= 0 or h <= 0:
                 raise ValueError(f"size must be positive (width, height), got {size}")
-            rgb = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
-            depth = _nearest(depth, w, h)
+            rgb = resize_rgb(rgb, w, h)
+            depth = resize_nearest(depth, w, h)
             inst, part, part_cls, motion, category = (
-                _nearest(a, w, h) for a in (inst, part, part_cls, motion, category))
+                resize_nearest(a, w, h) for a in (inst, part, part_cls, motion, category))
             k = _resized_intrinsics(k, w, h)
         return FrameTargets(rgb=np.ascontiguousarray(rgb), depth=np.ascontiguousarray(depth),
                             instance=inst, part=part, part_class=part_cls, motion=motion,

@@ -40,6 +40,7 @@ import numpy as np
 from physgraph_core.errors import ConfigError
 from physgraph_core.types import Frame
 
+from .inputs import resize_nearest, resize_rgb
 from .pooling import cell_index, cell_mean, masked_average_pool
 
 __all__ = [
@@ -269,12 +270,8 @@ class LearnedRuntime:
 
         rgb = rgb_uint8(frame)
         w, h = self.input_size
-        H, W = rgb.shape[:2]
-        interp = cv2.INTER_AREA if (W > w and H > h) else cv2.INTER_LINEAR
-        small = rgb if (W, H) == (w, h) else cv2.resize(rgb, (w, h), interpolation=interp)
-        depth = np.asarray(frame.depth, np.float32)
-        if (W, H) != (w, h):  # nearest: no depth invented across an object's outline
-            depth = cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
+        small = resize_rgb(rgb, w, h)  # as in training (inputs.py)
+        depth = resize_nearest(np.asarray(frame.depth, np.float32), w, h)
         depth = np.where(np.isfinite(depth) & (depth > 0), depth, np.float32(0.0))
         x = (small.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
         return np.ascontiguousarray(x), np.ascontiguousarray(depth[None, None])
