@@ -119,24 +119,80 @@ def check_rows(rows: Sequence[BenchRow]) -> None:
                                  f"{row.label!r} (known: {', '.join(sorted(known))})")
 
 
+Settings = dict[str, dict[str, Any]]  # stage kind -> {config key: value}
+
+
+def parse_settings(items: Iterable[str], flag: str = "--set") -> Settings:
+    """``["detector.model=a.onnx", "reasoner.motion_threshold=0.7"]`` -> settings by stage;
+    values are read as OmegaConf reads a dotlist (numbers, booleans), as in ``run``."""
+    from omegaconf import OmegaConf
+
+    out: Settings = {}
+    for item in items:
+        key, sep, value = str(item).partition("=")
+        kind, dot, field = key.strip().partition(".")
+        if not sep or not dot or not field or kind not in ROW_STAGES:
+            raise ValueError(f"{flag}: {item!r} is not STAGE.KEY=VALUE with STAGE one of "
+                             f"{', '.join(ROW_STAGES)} (e.g. detector.model=PATH)")
+        out.setdefault(kind, {})[field] = OmegaConf.from_dotlist([f"v={value}"])["v"]
+    return out
+
+
+def _fields(kind: str, name: str) -> set[str]:
+    import dataclasses
+
+    from .registry import load_registry
+
+    return {f.name for f in dataclasses.fields(load_registry().spec(kind, name).config)}
+
+
+def row_settings(row: BenchRow, settings: Settings | None) -> Settings:
+    """The part of ``settings`` that ``row``'s backends take: a key goes to a stage's
+    backend only where its config has that field (``detector.model`` reaches a learned
+    detector, not the oracle beside it)."""
+    out: Settings = {}
+    for kind, values in (settings or {}).items():
+        known = _fields(kind, getattr(row, kind))
+        picked = {k: v for k, v in values.items() if k in known}
+        if picked:
+            out[kind] = picked
+    return out
+
+
+def check_settings(rows: Sequence[BenchRow], settings: Settings | None) -> None:
+    """Every ``--set`` key must be a config field of some row's backend of that stage."""
+    for kind, values in (settings or {}).items():
+        names = sorted({getattr(r, kind) for r in rows})
+        known = set().union(*(_fields(kind, n) for n in names))
+        for key in values:
+            if key not in known:
+                raise ValueError(f"--set: no row's {kind.replace('_', ' ')} "
+                                 f"({', '.join(names)}) has a config key {key!r}")
+
+
 def _components(detector: str, part_segmenter: str = "geometric",
-                embedder: str = DEFAULT_EMBEDDER, reasoner: str = DEFAULT_REASONER) -> Any:
+                embedder: str = DEFAULT_EMBEDDER, reasoner: str = DEFAULT_REASONER,
+                settings: Settings | None = None) -> Any:
     from .pipeline.run import Components
     from .registry import load_registry
 
     reg = load_registry()
-    return Components(reg.create("detector", {"name": detector}, "detector"),
-                      reg.create("embedder", {"name": embedder}, "embedder"),
+    extra = settings or {}
+
+    def make(kind: str, name: str) -> Any:
+        return reg.create(kind, {"name": name, **extra.get(kind, {})}, kind)
+
+    return Components(make("detector", detector), make("embedder", embedder),
                       reg.create("map", {"name": "gaussian"}, "map"),
-                      reg.create("part_segmenter", {"name": part_segmenter}, "part_segmenter"),
-                      reg.create("reasoner", {"name": reasoner}, "reasoner"))
+                      make("part_segmenter", part_segmenter), make("reasoner", reasoner))
 
 
 def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int = 1,
               part_segmenter: str = "geometric", embedder: str = DEFAULT_EMBEDDER,
-              reasoner: str = DEFAULT_REASONER) -> dict[str, Any]:
-    """One benchmark run: timings, memory and metrics of one row's backends on a scene
-    (every ``stride``-th frame)."""
+              reasoner: str = DEFAULT_REASONER, settings: Settings | None = None
+              ) -> dict[str, Any]:
+    """One benchmark run: timings, memory and metrics of one row's backends (with their
+    ``settings``, ``row_settings``) on a scene (every ``stride``-th frame)."""
     from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
 
     from .metrics import evaluate
@@ -145,7 +201,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
     from .point_sets import graph_points
 
     src = SceneFolderSource(SceneFolderConfig(path=scene_dir, stride=stride))
-    comps = _components(detector, part_segmenter, embedder, reasoner)
+    comps = _components(detector, part_segmenter, embedder, reasoner, settings)
     src.load_gt_ids = comps.need_ground_truth_ids()
     builder = SceneGraphBuilder(comps, up=src.up, frame_lookup=src.frame)
     load_s = 0.0
@@ -167,7 +223,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
     stage["load"] = 1000.0 * load_s / n
     out: dict[str, Any] = {
         "scene": Path(scene_dir).name, "detector": detector, "part_segmenter": part_segmenter,
-        "embedder": embedder, "reasoner": reasoner,
+        "embedder": embedder, "reasoner": reasoner, "settings": settings or {},
         "frames": len(src),
         "stride": stride,
         "fps": len(src) / perception_s if perception_s > 0 else None,
@@ -251,12 +307,13 @@ def export_and_actuate(graph: Any, scene: str) -> dict[str, Any]:
 
 def _isolated(scene_dir: str, detector: str, reasoning: bool, stride: int = 1,
               part_segmenter: str = "geometric", embedder: str = DEFAULT_EMBEDDER,
-              reasoner: str = DEFAULT_REASONER) -> dict[str, Any]:
+              reasoner: str = DEFAULT_REASONER, settings: Settings | None = None
+              ) -> dict[str, Any]:
     """``run_scene`` in a fresh process, so ``peak_rss_mb`` is that run's alone."""
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(1) as pool:
         return pool.apply(run_scene, (scene_dir, detector, reasoning, stride, part_segmenter,
-                                      embedder, reasoner))
+                                      embedder, reasoner, settings))
 
 
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -335,7 +392,7 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
               baseline: Sequence[str] | None = None, baseline_stride: int = BASELINE_STRIDE,
               part_segmenter: str | None = None,
               rows: Sequence[str | BenchRow] | None = None,
-              oracle_row: bool = True) -> dict[str, Any]:
+              oracle_row: bool = True, settings: Settings | None = None) -> dict[str, Any]:
     """Benchmark every suite of ``suites`` (each made under ``data`` if missing) with every
     row and write ``out/bench.json``.
 
@@ -357,6 +414,8 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
                              f"{', '.join(sorted(SUITES))})")
     bench_rows = resolve_rows(rows, detectors, part_segmenter, oracle_row)
     check_rows(bench_rows)
+    check_settings(bench_rows, settings)
+    per_row = {r: row_settings(r, settings) for r in bench_rows}
     base = tuple(BASELINE if baseline is None else baseline)
     if not _default_on(None if baseline is None else bool(base), len(names)):
         base = ()
@@ -366,6 +425,7 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
     result: dict[str, Any] = {
         "suite_names": names,
         "rows": [r.label for r in bench_rows],
+        "settings": settings or {},
         "machine": {"cpus": multiprocessing.cpu_count(), "platform": platform.platform(),
                     "python": platform.python_version()},
         "suites": {},
@@ -380,11 +440,11 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
                     print(f"[bench] {suite}/{recipe.name} row={row.label}")
                 runs[row].append(run(str(data / suite / recipe.name), row.detector,
                                      reasoning, 1, row.part_segmenter, row.embedder,
-                                     row.reasoner))
+                                     row.reasoner, per_row[row]))
         entry: dict[str, Any] = {
             "scene_names": [r.name for r in recipes],
-            "rows": {row.label: {**row._asdict(), **summarise(rs), "scenes": rs}
-                     for row, rs in runs.items()},
+            "rows": {row.label: {**row._asdict(), "settings": per_row[row], **summarise(rs),
+                                 "scenes": rs} for row, rs in runs.items()},
         }
         if base:
             entry["baseline"] = _baseline(run, suite, recipes, data, base, baseline_stride,
@@ -397,7 +457,8 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
         result.update({
             "suite": names[0],
             "part_segmenter": bench_rows[0].part_segmenter,
-            **{k: v for k, v in first.items() if k != "scenes" and k not in ROW_STAGES},
+            **{k: v for k, v in first.items()
+               if k not in ("scenes", "settings") and k not in ROW_STAGES},
             "detectors": {keys[r]: entry["rows"][r.label] for r in bench_rows},
         })
         if "baseline" in entry:
@@ -406,7 +467,7 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
         write_suite("scaling", data / "scaling", progress=progress)
         head = bench_rows[0]
         scale_rows = [run(str(data / "scaling" / r.name), head.detector, False, 1,
-                          head.part_segmenter, head.embedder, head.reasoner)
+                          head.part_segmenter, head.embedder, head.reasoner, per_row[head])
                       for r in suite_recipes("scaling")]
         small, large = scale_rows[0], scale_rows[-1]
         result["scaling"] = {
@@ -524,6 +585,7 @@ def side_by_side_cells(rows: Sequence[dict[str, Any]]) -> tuple[list[str], list[
 
 
 __all__ = ["BASELINE", "BASELINE_STRIDE", "DEFAULT_DETECTORS", "DEFAULT_ROWS", "ORACLE_ROW",
-           "SIDE_BY_SIDE_COLUMNS", "STAGES", "BenchRow", "false_joints", "parse_row",
-           "resolve_rows", "run_bench", "run_scene", "scene_false_joints", "side_by_side",
-           "side_by_side_cells", "summarise"]
+           "ROW_FORMAT", "ROW_STAGES", "SIDE_BY_SIDE_COLUMNS", "STAGES", "BenchRow",
+           "Settings", "check_rows", "check_settings", "false_joints", "parse_row",
+           "parse_settings", "resolve_rows", "row_settings", "run_bench", "run_scene",
+           "scene_false_joints", "side_by_side", "side_by_side_cells", "summarise"]

@@ -45,7 +45,7 @@ def _scenes(suite: Path) -> list[Path]:
             if not d.name.startswith(".") and (d / "gt" / "scene_graph.json").is_file()]
 
 
-def perceive(suite: Path, cache: Path, detector: str) -> None:
+def perceive(suite: Path, cache: Path, detector: str, embedder: str = "color_hist") -> None:
     cache.mkdir(parents=True, exist_ok=True)
     for d in _scenes(suite):
         out = cache / f"{d.name}.pkl"
@@ -53,7 +53,7 @@ def perceive(suite: Path, cache: Path, detector: str) -> None:
             continue
         t0 = time.perf_counter()
         src = SceneFolderSource(SceneFolderConfig(path=str(d)))
-        comps = _components(detector)
+        comps = _components(detector, embedder=embedder)
         src.load_gt_ids = comps.need_ground_truth_ids()
         builder = SceneGraphBuilder(comps, up=src.up, frame_lookup=src.frame)
         for i in range(len(src)):
@@ -115,10 +115,11 @@ def _false_joints(scene: str, objs: list[Any], pairs: list[tuple[Any, Any]], gt_
     return out
 
 
-def reason(suite: Path, cache: Path, part_segmenter: str, detector: str) -> dict[str, Any]:
-    comps = _components(detector, part_segmenter)
+def reason(suite: Path, cache: Path, part_segmenter: str, detector: str,
+           reasoner: str = "rules") -> dict[str, Any]:
+    comps = _components(detector, part_segmenter, reasoner=reasoner)
     mass = PipelineParams().mass
-    rows, records, false, pairs_all = [], [], [], []
+    rows, records, false, pairs_all, objects = [], [], [], [], []
     t0 = time.perf_counter()
     for pk in sorted(cache.glob("*.pkl")):
         d = suite / pk.stem
@@ -134,12 +135,15 @@ def reason(suite: Path, cache: Path, part_segmenter: str, detector: str) -> dict
         seen = truth.visibility.observable() if truth.visibility is not None else None
         art, _ = articulation_metrics(objs, gt.objects, pairs, None, truth.points, seen)
         rows.append(art)
+        matched = {id(g): p for p, g in pairs}
+        objects += [{"scene": d.name, "gt": g.label, "pred": matched[id(g)].label
+                     if id(g) in matched else None} for g in gt.objects]
         records += _joint_records(d.name, pairs, truth.points)
         false += _false_joints(d.name, objs, pairs, truth.points)
         pairs_all += pairs
     return {"articulation": pooled_articulation(rows), "mass": mass_metrics(pairs_all),
             "reasoning_s": round(time.perf_counter() - t0, 1), "joints": records,
-            "false_joints": false}
+            "false_joints": false, "objects": objects}
 
 
 def main() -> None:
@@ -149,12 +153,14 @@ def main() -> None:
     ap.add_argument("cache", type=Path, help="folder of pickled perception, one per scene")
     ap.add_argument("--detector", default="oracle")
     ap.add_argument("--part-segmenter", default="oracle")
+    ap.add_argument("--embedder", default="color_hist", help="perceive: the embedder")
+    ap.add_argument("--reasoner", default="rules", help="reason: the reasoner")
     ap.add_argument("--out", type=Path, help="write the figures and joint records here")
     args = ap.parse_args()
     if args.mode == "perceive":
-        perceive(args.suite, args.cache, args.detector)
+        perceive(args.suite, args.cache, args.detector, args.embedder)
         return
-    result = reason(args.suite, args.cache, args.part_segmenter, args.detector)
+    result = reason(args.suite, args.cache, args.part_segmenter, args.detector, args.reasoner)
     a, m = result["articulation"], result["mass"]
     print(json.dumps({**a, "alde": m["alde"], "mnre": m["mnre"],
                       "reasoning_s": result["reasoning_s"]}))
@@ -167,6 +173,15 @@ def main() -> None:
     for r in result["false_joints"]:
         print(f"  false: {r['scene']} {r['object']} {r['pred']} {r['pred_label']} "
               f"{r['pred_type']} on {r.get('on', '-')}")
+    wrong: dict[tuple[str, str], int] = {}
+    for o in result["objects"]:
+        if o["pred"] != o["gt"]:
+            key = (o["gt"], o["pred"] or "missed")
+            wrong[key] = wrong.get(key, 0) + 1
+    right = sum(o["pred"] == o["gt"] for o in result["objects"])
+    print(f"objects: {right} / {len(result['objects'])} matched with the GT label; "
+          "wrong: " + ", ".join(f"{g} -> {p} x{n}" for (g, p), n in sorted(
+              wrong.items(), key=lambda kv: -kv[1])))
     if args.out is not None:
         args.out.write_text(json.dumps(result, indent=1), encoding="utf-8")
 

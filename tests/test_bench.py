@@ -298,3 +298,22 @@ def test_check_rows_names_the_unknown_stage_backend() -> None:
         check_rows([parse_row("geometric/geometric/nope")])
     with pytest.raises(ValueError, match="unknown reasoner 'nah'"):
         check_rows([parse_row("geometric/geometric/color_hist/nah")])
+
+
+def test_settings_reach_only_the_backends_that_take_them() -> None:
+    from physgraph_core.benchmark import check_settings, parse_settings, row_settings
+
+    s = parse_settings(["detector.model=/m.onnx", "reasoner.motion_threshold=0.7",
+                        "detector.fg_threshold=0.4"])
+    assert s == {"detector": {"model": "/m.onnx", "fg_threshold": 0.4},
+                 "reasoner": {"motion_threshold": 0.7}}
+    learned = parse_row("learned/learned/learned/learned_rules")
+    rows = [learned, ORACLE_ROW]
+    check_settings(rows, s)
+    assert row_settings(learned, s) == s
+    assert row_settings(ORACLE_ROW, s) == {}  # the oracle detector has no model file
+    with pytest.raises(ValueError, match="no row's detector .*geometric, oracle.*'model'"):
+        check_settings([BenchRow("geometric", "geometric"), ORACLE_ROW], s)
+    for bad in ("detector.model", "model=x", "mapper.k=1", "detector.=1"):
+        with pytest.raises(ValueError, match="--set: .*STAGE.KEY=VALUE"):
+            parse_settings([bad])

@@ -166,6 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rows to run (default geometric/geometric; the embedder and "
                          "reasoner default to color_hist and rules); oracle/oracle is "
                          "always added unless --no-oracle-row")
+    ap.add_argument("--set", nargs="+", default=[], metavar="STAGE.KEY=VALUE", dest="settings",
+                    help="backend config for every row whose backend of STAGE has KEY, e.g. "
+                         "detector.model=m.onnx reasoner.motion_threshold=0.7")
     ap.add_argument("--no-oracle-row", action="store_true",
                     help="do not add the oracle/oracle row (ground-truth masks)")
     ap.add_argument("--detectors", nargs="+", default=None,
@@ -188,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(cmd: str, argv: list[str]) -> int:
-    from ..benchmark import check_rows, resolve_rows, run_bench
+    from ..benchmark import check_rows, check_settings, parse_settings, resolve_rows, run_bench
 
     ap = build_parser()
     args = ap.parse_args(argv)
@@ -199,12 +202,14 @@ def main(cmd: str, argv: list[str]) -> int:
         rows = resolve_rows(args.rows, args.detectors, args.part_segmenter,
                             oracle_row=not args.no_oracle_row)
         check_rows(rows)
+        settings = parse_settings(args.settings)
+        check_settings(rows, settings)
     except ValueError as e:
         ap.error(str(e))
     result = run_bench(suites, args.out, args.data, scaling=args.scaling,
                        isolate=not args.no_isolate, reasoning=not args.no_reasoning,
                        baseline=args.baseline, baseline_stride=args.baseline_stride,
-                       rows=rows, oracle_row=False)  # rows: resolved above
+                       rows=rows, oracle_row=False, settings=settings)  # resolved above
     _table(result)
     print(f"wrote {args.out / 'bench.json'}")
     return 0

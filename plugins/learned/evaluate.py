@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["HEADS", "evaluate_onnx", "frame_indices"]
+__all__ = ["HEADS", "evaluate_onnx", "frame_indices", "instance_iou_2d"]
 
 HEADS = ("part", "motion", "category")
 
@@ -38,6 +38,33 @@ def frame_indices(n: int, per_scene: int | None = None, stride: int = 1) -> list
         picks = np.linspace(0, len(idx) - 1, per_scene).round().astype(int)
         idx = [idx[k] for k in dict.fromkeys(picks.tolist())]
     return idx
+
+
+def instance_iou_2d(masks: Sequence[np.ndarray], instance: np.ndarray,
+                    min_pixels: int = 1) -> float | None:
+    """Class-agnostic instance IoU of one frame: each ground-truth instance (ids > 0 of
+    ``instance`` with at least ``min_pixels`` pixels) takes its best IoU with any of
+    ``masks`` (bool, the frame's size), and those are averaged; None without instances.
+
+    This is the per-frame form of the benchmark's instance IoU (which is measured on the
+    fused 3D map): what a detector alone gets right, before association can repair it."""
+    inst = np.asarray(instance)
+    ids, counts = np.unique(inst[inst > 0], return_counts=True)
+    ids = ids[counts >= min_pixels]
+    if len(ids) == 0:
+        return None
+    if not masks:
+        return 0.0
+    stack = np.stack([np.asarray(m, bool).ravel() for m in masks])  # (M, N)
+    flat = inst.ravel()
+    area_pred = stack.sum(1)
+    best = []
+    for i in ids:
+        gt = flat == i
+        inter = stack[:, gt].sum(1)
+        union = area_pred + int(gt.sum()) - inter
+        best.append(float(np.max(inter / np.maximum(union, 1))))
+    return float(np.mean(best))
 
 
 class _Counts:
