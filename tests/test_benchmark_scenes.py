@@ -214,6 +214,42 @@ def test_make_scene_cli(tmp_path: Path) -> None:
     assert recipe["seed"] == 11
 
 
+def test_make_scene_never_replaces_a_users_folder_or_file(tmp_path: Path, capsys) -> None:
+    mine = tmp_path / "mine"
+    (mine / "sub").mkdir(parents=True)
+    (mine / "thesis.txt").write_text("precious")
+    args = ["make-scene", "--seed", "1", "--frames", "2", "--size", "64x48", "--out"]
+    assert cli([*args, str(mine)]) == 2
+    err = capsys.readouterr().err
+    assert str(mine) in err and "--force" in err and len(err.strip().splitlines()) == 1
+    assert (mine / "thesis.txt").read_text() == "precious"
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("keep")
+    assert cli([*args, str(a_file)]) == 2 and a_file.read_text() == "keep"
+    # a scene folder is rewritten as before; --force replaces anything
+    scene = tmp_path / "scene"
+    assert cli([*args, str(scene)]) == 0 and cli([*args, str(scene)]) == 0
+    assert cli([*args, str(mine), "--force"]) == 0
+    assert not (mine / "thesis.txt").exists() and (mine / "scene.json").is_file()
+
+
+def test_bench_data_refuses_a_folder_no_suite_wrote(tmp_path: Path, capsys) -> None:
+    from physgraph_core.synth.suites import check_suite_folder
+
+    out = tmp_path / "suites"
+    (out / "ci_000").mkdir(parents=True)  # a folder by a suite's scene name, not a scene
+    (out / "ci_000" / "mine.txt").write_text("x")
+    assert cli(["bench-data", "--suite", "ci", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "ci_000" in err and "--force" in err
+    assert (out / "ci_000" / "mine.txt").is_file()
+    (out / "ci_000" / "mine.txt").unlink()
+    (out / "ci_000").rmdir()
+    (out / "suite.json").write_text("{}")
+    (out / ".ci_001.abc.partial").mkdir()  # an interrupted write's leftover is fine
+    check_suite_folder(out)
+
+
 def test_ground_truth_fed_back_scores_perfectly(tmp_path: Path) -> None:
     """The whole chain on a generated scene: GT graph, GT points and GT answers written as
     a run directory give perfect figures in every section of ``physgraph eval``."""

@@ -48,6 +48,8 @@ def make_scene(argv: list[str]) -> int:
                     help="structured-light depth-sensor model on the written depth "
                          "(quantisation, noise growing with distance, holes at edges and on "
                          "dark or shiny surfaces)")
+    ap.add_argument("--force", action="store_true",
+                    help="replace --out even if it is a file or a folder that is not a scene")
     args = ap.parse_args(argv)
     if args.textures is not None and not args.randomize:
         raise ConfigError("--textures needs --randomize")
@@ -60,7 +62,7 @@ def make_scene(argv: list[str]) -> int:
                          procedural=not args.no_procedural, renderer=args.renderer,
                          randomize=args.randomize, sensor=args.sensor, textures=args.textures)
     t0 = time.perf_counter()
-    write_recipe(recipe, entries, args.out, progress=True)
+    write_recipe(recipe, entries, args.out, progress=True, force=args.force)
     print(f"wrote {args.out} ({args.frames} frames, {time.perf_counter() - t0:.1f} s)")
     return 0
 
@@ -78,11 +80,15 @@ def bench_data(argv: list[str]) -> int:
     ap.add_argument("--count", type=int, default=None,
                     help=f"scenes of the train suite (default {TRAIN_DEFAULT_COUNT}); scene i "
                          "is the same for every count, so a larger count extends a smaller")
+    ap.add_argument("--force", action="store_true",
+                    help="write into --out even if it holds files no suite wrote (scene "
+                         "folders among them that are not scenes are replaced)")
     args = ap.parse_args(argv)
     if args.count is not None and (args.suite != "train" or args.count <= 0):
         raise ConfigError("--count takes a positive number and only with --suite train")
     t0 = time.perf_counter()
-    manifest = write_suite(args.suite, args.out, progress=True, count=args.count)
+    manifest = write_suite(args.suite, args.out, progress=True, count=args.count,
+                           force=args.force)
     print(f"suite {args.suite!r}: {len(manifest['scenes'])} scenes in {args.out} "
           f"({time.perf_counter() - t0:.1f} s)")
     return 0

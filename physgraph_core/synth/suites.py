@@ -21,7 +21,7 @@ from ..errors import ConfigError, InputError
 from .compose import AssetEntry, ComposeOptions, RandomizeOptions, compose_scene
 from .materials import data_dir
 from .sensor import SensorModel
-from .writer import write_scene
+from .writer import check_replaceable, is_scene_folder, write_scene
 
 GENERATOR_VERSION = 1
 RANDOMIZE_VERSION = 1  # bump when the randomiser's ranges or draws change
@@ -110,11 +110,13 @@ def resolve_asset(path: str) -> Path:
 
 
 def write_recipe(recipe: SceneRecipe, entries: list[AssetEntry], out: Path,
-                 progress: bool = True) -> Path:
-    """Compose and render ``recipe`` into the scene folder ``out`` (atomically)."""
+                 progress: bool = True, force: bool = False) -> Path:
+    """Compose and render ``recipe`` into the scene folder ``out`` (atomically); a file or
+    a folder that is not a scene stops it unless ``force`` (``check_replaceable``)."""
+    check_replaceable(Path(out), force)  # before minutes of composing
     spec = compose_scene(recipe.seed, entries, recipe.options(), recipe.required)
     return write_scene(spec, out, progress=progress,
-                       extra_json={"gt/recipe.json": recipe.to_json()})
+                       extra_json={"gt/recipe.json": recipe.to_json()}, force=force)
 
 
 # Every file asset of the shared data folder, for the full suite.
@@ -304,10 +306,37 @@ def recipe_entries(recipe: SceneRecipe) -> tuple[list[AssetEntry], SceneRecipe]:
     return entries, replace(recipe, required=tuple(dict.fromkeys((*recipe.required, *names))))
 
 
-def write_suite(name: str, out: Path, progress: bool = True, count: int | None = None
-                ) -> dict[str, Any]:
-    """Write (or resume) suite ``name`` under ``out``; returns the manifest."""
+def _suite_entry(p: Path, nested: bool) -> bool:
+    """Whether ``p`` is something a suite writes: its manifest, a scene folder, a hidden
+    leftover of an interrupted write, or (``nested``) a folder of those (``physgraph
+    train``'s recipe overrides, ``DIR/<frames>f_<W>x<H>/``)."""
+    if p.name == "suite.json" or p.name.startswith(".") or is_scene_folder(p):
+        return True
+    return nested and p.is_dir() and all(_suite_entry(q, False) for q in p.iterdir())
+
+
+def check_suite_folder(out: Path, force: bool = False) -> None:
+    """Refuse a suite folder holding anything but a suite's own files (``suite.json``,
+    scene folders, the hidden leftovers of an interrupted write) unless ``force``."""
     out = Path(out)
+    if force or not out.exists():
+        return
+    if not out.is_dir():
+        raise InputError(f"--out {out} is not a folder; a suite is written into a folder "
+                         "(choose another --out)", path=out)
+    foreign = [p.name for p in sorted(out.iterdir()) if not _suite_entry(p, nested=True)]
+    if foreign:
+        raise InputError(f"--out {out} holds {', '.join(foreign[:3])}"
+                         f"{' ...' if len(foreign) > 3 else ''}, which no suite wrote; "
+                         "choose another --out, or pass --force", path=out)
+
+
+def write_suite(name: str, out: Path, progress: bool = True, count: int | None = None,
+                force: bool = False) -> dict[str, Any]:
+    """Write (or resume) suite ``name`` under ``out``; returns the manifest. A folder that
+    holds anything a suite did not write stops it unless ``force``."""
+    out = Path(out)
+    check_suite_folder(out, force)
     out.mkdir(parents=True, exist_ok=True)
     scenes = []
     for recipe in suite_recipes(name, count):
@@ -324,7 +353,7 @@ def write_suite(name: str, out: Path, progress: bool = True, count: int | None =
         if not (done.is_file() and json.loads(done.read_text()) == full.to_json()):
             if progress:
                 print(f"[{name}] {recipe.name}: seed {recipe.seed}, {recipe.frames} frames")
-            write_recipe(full, entries, folder, progress=progress)
+            write_recipe(full, entries, folder, progress=progress, force=force)
         scenes.append(full.to_json())
     manifest = {"suite": name, "generator_version": GENERATOR_VERSION,
                 "data_dir_present": data_dir().is_dir(), "scenes": scenes}

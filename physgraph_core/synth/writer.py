@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from ..atomic import atomic_dir
+from ..errors import InputError
 from ..geometry import backproject
 from ..point_sets import PointSets, save_points
 from ..scene_io import graph_to_dict
@@ -137,17 +138,45 @@ def _poses_text(poses: list[np.ndarray]) -> str:
                    for p in poses)
 
 
+# What a scene folder holds at its top level (``write_scene``): anything else is not ours.
+SCENE_ENTRIES = frozenset({"scene.json", "poses.txt", "rgb", "depth", "gt"})
+
+
+def is_scene_folder(path: Path) -> bool:
+    """Whether ``path`` is a folder ``write_scene`` wrote (nothing but its own entries)."""
+    path = Path(path)
+    return (path.is_dir() and (path / "scene.json").is_file()
+            and all(p.name in SCENE_ENTRIES for p in path.iterdir()))
+
+
+def check_replaceable(path: Path, force: bool = False, what: str = "scene") -> None:
+    """Refuse to replace ``path`` unless it is missing, an empty folder or a scene folder
+    (or ``force``): a user's folder or file given as ``--out`` must never be deleted."""
+    path = Path(path)
+    if force or not path.exists() and not path.is_symlink():
+        return
+    if path.is_dir() and not path.is_symlink() and (is_scene_folder(path)
+                                                      or not any(path.iterdir())):
+        return
+    kind = "a folder that is not a PhysGraph scene" if path.is_dir() else "not a folder"
+    raise InputError(f"--out {path} is {kind}; writing the {what} would replace what it "
+                     "holds (choose another --out, or pass --force)", path=path)
+
+
 def write_scene(scene_spec: SceneSpec, out_dir: str | Path, n_frames: int | None = None,
                 width: int | None = None, height: int | None = None, progress: bool = True,
-                overwrite: bool = True, extra_json: dict[str, Any] | None = None) -> Path:
+                overwrite: bool = True, extra_json: dict[str, Any] | None = None,
+                force: bool = False) -> Path:
     """Render ``scene_spec`` into the scene folder ``out_dir`` atomically; returns the path.
 
     ``n_frames``/``width``/``height`` override the spec's camera (the trajectory is
-    resampled, intrinsics rescaled). An existing folder is replaced only on success, and
-    only when ``overwrite``. ``extra_json`` maps folder-relative paths to objects written
-    with the scene (the suites' ``gt/recipe.json``).
+    resampled, intrinsics rescaled). An existing scene folder is replaced only on success,
+    and only when ``overwrite``; any other existing file or non-empty folder only with
+    ``force`` (``check_replaceable``). ``extra_json`` maps folder-relative paths to
+    objects written with the scene (the suites' ``gt/recipe.json``).
     """
     out = Path(out_dir)
+    check_replaceable(out, force)
     spec = scene_spec.with_camera(n_frames, width, height)
     with atomic_dir(out, overwrite=overwrite) as tmp:
         for sub in ("rgb", "depth", "gt/instances", "gt/parts"):
