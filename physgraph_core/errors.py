@@ -38,3 +38,7 @@ class PluginNotFoundError(ConfigError):
         self.kind, self.name, self.available = kind, name, available
         names = ", ".join(sorted(available)) or "(none installed)"
         super().__init__(f"unknown {kind} plugin {name!r}; available {kind} plugins: {names}")
+
+
+class RunLocked(InputError):
+    """Another live run is writing into the same folder: nothing of it may be touched."""

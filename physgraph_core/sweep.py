@@ -2,7 +2,13 @@
 
 Why: a 40-run ablation must not die with its fifth run, nor redo 39 runs after a crash.
 Every run folder (and every scene folder of a dataset-level run) gets ``status.json``:
-``running`` when it starts, then ``done`` or ``failed`` (with the error and traceback).
+``running`` when it starts, then ``done``, ``failed`` (with the error and traceback) or
+``interrupted`` (SIGINT / SIGTERM: one line, no traceback, exit 130). A run holds
+``.physgraph.lock`` in its folder while it works, so a second run into the same folder
+stops at once instead of interleaving files; a lock whose process is gone is taken over.
+A run lists what it wrote in ``outputs.json``; the next run into that folder deletes
+those files first (``clear_outputs``), so no output of an earlier config survives beside
+the new ones, and nothing else in the folder is touched.
 A rerun into the same folder (``hydra.sweep.dir=...``) skips what is ``done`` with the
 same config digest. ``SweepSummary`` (a Hydra callback in ``conf/config.yaml``) writes
 ``sweep.json`` over all runs when a multirun ends and prints what failed.
@@ -10,11 +16,15 @@ same config digest. ``SweepSummary`` (a Hydra callback in ``conf/config.yaml``) 
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import signal
+import socket
 import sys
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -24,6 +34,9 @@ T = TypeVar("T")
 
 STATUS_FILE = "status.json"
 SWEEP_FILE = "sweep.json"
+LOCK_FILE = ".physgraph.lock"
+OUTPUTS_FILE = "outputs.json"
+EXIT_INTERRUPTED = 130
 FAILED_RUNS: list[str] = []  # filled by SweepSummary: the run folders that failed
 
 
@@ -41,6 +54,21 @@ def is_done(folder: Path, digest: str) -> bool:
     status = read_status(folder)
     return bool(status and status.get("state") == "done"
                 and status.get("config_digest") == digest)
+
+
+def require_done(run_dir: Path, allow_incomplete: bool = False) -> None:
+    """Stop with a one-line ``InputError`` when ``run_dir``'s status says it did not
+    finish (running, failed, interrupted, stopped): its outputs may be partial or an
+    earlier run's. A folder without ``status.json`` (made by hand) is taken as it is."""
+    from .errors import InputError
+
+    status = read_status(run_dir)
+    state = status.get("state") if status else None
+    if state is None or state == "done" or allow_incomplete:
+        return
+    raise InputError(f"run {run_dir} is {state}, not done, so its outputs may be partial or "
+                     "a previous run's; rerun it, or pass --allow-incomplete",
+                     path=Path(run_dir) / STATUS_FILE)
 
 
 def mark_running(folder: Path, digest: str) -> float:
@@ -62,6 +90,116 @@ def mark_failed(folder: Path, digest: str, started: float, exc: BaseException) -
     })
 
 
+class Interrupted(BaseException):
+    """SIGTERM, raised like KeyboardInterrupt so the same handler records it."""
+
+
+def mark_interrupted(folder: Path, digest: str, started: float, why: str) -> None:
+    write_json(Path(folder) / STATUS_FILE, {"state": "interrupted", "config_digest": digest,
+                                            "seconds": time.perf_counter() - started,
+                                            "signal": why})
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def run_lock(folder: Path) -> Iterator[None]:
+    """Hold ``folder/.physgraph.lock`` (pid and host) while the body runs; another live
+    holder stops this run with a one-line ``RunLocked`` naming the folder and the pid."""
+    from .errors import RunLocked
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_FILE
+    me = {"pid": os.getpid(), "host": socket.gethostname()}
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                held = json.loads(path.read_text())
+                pid, host = int(held["pid"]), str(held.get("host", ""))
+            except (OSError, ValueError, KeyError, TypeError):
+                pid, host = -1, me["host"]  # unreadable: a crashed writer's; take it
+            if host == me["host"] and (pid < 0 or not _pid_alive(pid)):
+                path.unlink(missing_ok=True)  # its process is gone: stale
+                continue
+            raise RunLocked(f"another run (pid {pid} on {host}) is writing into {folder}; "
+                             f"wait for it, or delete {path} if it is not running",
+                             path=folder) from None
+        with os.fdopen(fd, "w") as f:
+            json.dump(me, f)
+        break
+    try:
+        yield
+    finally:
+        path.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def sigterm_raises() -> Iterator[None]:
+    """Turn SIGTERM into ``Interrupted`` for the body (main thread only), then restore."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise Interrupted(signal.Signals(signum).name)
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def clear_outputs(folder: Path) -> list[Path]:
+    """Delete the files the previous run into ``folder`` listed in ``outputs.json`` (and
+    the folders that leaves empty); returns what was deleted. Files it did not list, a
+    user's among them, stay."""
+    folder = Path(folder).resolve()
+    try:
+        listed = json.loads((folder / OUTPUTS_FILE).read_text())["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    gone: list[Path] = []
+    parents: set[Path] = set()
+    for rel in listed if isinstance(listed, list) else []:
+        path = (folder / str(rel)).resolve()
+        if folder not in path.parents or not path.is_file():
+            continue  # never outside the run folder
+        path.unlink()
+        gone.append(path)
+        parents.update(p for p in path.parents if folder in p.parents)
+    for p in sorted(parents, key=lambda q: len(q.parts), reverse=True):
+        with contextlib.suppress(OSError):
+            p.rmdir()  # only if empty
+    (folder / OUTPUTS_FILE).unlink(missing_ok=True)
+    return gone
+
+
+def record_outputs(folder: Path, paths: Iterable[Path]) -> Path:
+    """``outputs.json``: every file under ``folder`` among ``paths`` (folders expanded)."""
+    folder = Path(folder).resolve()
+    files: set[str] = set()
+    for p in paths:
+        p = Path(p).resolve()
+        for f in (sorted(x for x in p.rglob("*") if x.is_file()) if p.is_dir() else [p]):
+            if folder in f.parents and f.is_file():
+                files.add(f.relative_to(folder).as_posix())
+    return write_json(folder / OUTPUTS_FILE, {"files": sorted(files)})
+
+
 def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
                  work: Callable[[str], T], status: dict[str, int]) -> tuple[T, str, float] | None:
     """One Hydra job with its ``status.json``: skip it when a resumed sweep already did
@@ -70,7 +208,7 @@ def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
     ``status["code"]`` set to 2; in a sweep the other jobs go on (None is returned), a
     single run stops with one line for our own errors and a traceback for others. The
     caller marks the job done (``mark_done``) when it really is."""
-    from .errors import PhysGraphError
+    from .errors import PhysGraphError, RunLocked
 
     digest, started = "", time.perf_counter()
     try:  # resolving the config may fail too (an unset ${oc.env:...}): recorded
@@ -78,8 +216,21 @@ def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
         if multirun and is_done(out_dir, digest):
             print(f"physgraph: {out_dir}: done before with this config, kept")
             return None
-        started = mark_running(out_dir, digest)
-        return work(digest), digest, started
+        with run_lock(out_dir), sigterm_raises():
+            started = mark_running(out_dir, digest)
+            return work(digest), digest, started
+    except RunLocked as exc:  # the folder is another run's: its status stays as it is
+        status["code"] = 2
+        print(f"physgraph: error: {exc}", file=sys.stderr)
+        if multirun:
+            return None
+        raise SystemExit(2) from None
+    except (KeyboardInterrupt, Interrupted) as exc:
+        why = str(exc) or "SIGINT"
+        mark_interrupted(out_dir, digest, started, why)
+        print(f"physgraph: interrupted ({why}); {out_dir} is marked interrupted (a rerun "
+              "into it resumes what can be resumed)", file=sys.stderr)
+        raise SystemExit(EXIT_INTERRUPTED) from None
     except Exception as exc:  # noqa: BLE001 - recorded in status.json; see below
         mark_failed(out_dir, digest, started, exc)
         status["code"] = 2

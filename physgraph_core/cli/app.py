@@ -37,7 +37,16 @@ from ..provenance import (
     seed_everything,
 )
 from ..registry import MULTI_KINDS, Registry, load_registry
-from ..sweep import call_hydra, is_done, mark_done, mark_failed, mark_running, run_recorded
+from ..sweep import (
+    call_hydra,
+    clear_outputs,
+    is_done,
+    mark_done,
+    mark_failed,
+    mark_running,
+    record_outputs,
+    run_recorded,
+)
 from ..types import SceneGraph
 
 log = logging.getLogger("physgraph")
@@ -90,7 +99,9 @@ def build_components(cfg: DictConfig, registry: Registry) -> tuple[Components, l
 
 def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Registry,
               config: dict[str, Any], digest: str | None = None) -> RunResult:
-    """One scene: build the graph, export, write geometry, provenance and metrics."""
+    """One scene: build the graph, export, write geometry, provenance and metrics (the
+    previous run's listed outputs deleted first, this run's listed in ``outputs.json``)."""
+    clear_outputs(out_dir)
     params = pipeline_params(cfg)
     seed_everything(params.seed)
     components, exporters = build_components(cfg, registry)
@@ -116,6 +127,7 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
             outputs.append(answer_gt_queries(graph, points, gt, scene_dir, out_dir))
         metrics = evaluate_job(graph, gt, out_dir, scene_dir)
         write_json(out_dir / "metrics.json", metrics)
+    record_outputs(out_dir, [*outputs, out_dir / "provenance.json", out_dir / "metrics.json"])
     return RunResult(out_dir, graph, outputs, metrics)
 
 
@@ -136,6 +148,7 @@ def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,
     input: a rerun resumes), a failed scene recorded and skipped, then the pooled
     ``metrics.json``. A config error stops the run at once (it would fail every scene)."""
     build_components(cfg, registry)  # a bad backend config fails here, once
+    clear_outputs(out_dir)  # the top level only: done scenes in scenes/ are kept
     rows: dict[str, dict[str, Any]] = {}
     failed: dict[str, str] = {}
     names = scenes.scene_names()
@@ -174,6 +187,8 @@ def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,
     write_json(out_dir / "scenes.json", {"scenes": names, "failed": failed})
     done = [n for n in names if n not in failed]
     write_json(out_dir / "provenance.json", collection_provenance(config, scenes, out_dir, done))
+    record_outputs(out_dir, [out_dir / n for n in ("metrics.json", "scenes.json",
+                                                   "provenance.json")])
     if failed:
         raise InputError(f"{len(failed)} of {len(names)} scenes failed: "
                          + "; ".join(f"{n}: {e}" for n, e in failed.items()), path=out_dir)

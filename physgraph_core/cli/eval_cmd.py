@@ -99,6 +99,8 @@ def _positive(text: str) -> int:
 
 def main(cmd: str, argv: list[str]) -> int:
     """Score RUN_DIR against SCENE_DIR/gt; write the metrics atomically; print the tables."""
+    from ..sweep import require_done
+
     ap = argparse.ArgumentParser(prog=f"physgraph {cmd}", description=main.__doc__)
     ap.add_argument("run_dir", type=Path, metavar="RUN_DIR")
     ap.add_argument("--gt", type=Path, required=True, metavar="SCENE_DIR",
@@ -107,7 +109,10 @@ def main(cmd: str, argv: list[str]) -> int:
                     metavar="K", help="K values of the scene-graph recall (default 1 3)")
     ap.add_argument("--out", type=Path, default=None,
                     help="metrics file to write (default RUN_DIR/metrics.json)")
+    ap.add_argument("--allow-incomplete", action="store_true",
+                    help="read RUN_DIR even if its status.json says it did not finish")
     args = ap.parse_args(argv)
+    require_done(args.run_dir, args.allow_incomplete)
     metrics = evaluate_run(args.run_dir, args.gt, top_k=args.top_k)
     out = args.out if args.out is not None else args.run_dir / "metrics.json"
     write_json(out, metrics)

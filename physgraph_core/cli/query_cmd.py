@@ -71,6 +71,8 @@ def print_answer(a: QueryAnswer, index: SceneIndex) -> None:
 
 
 def main(cmd: str, argv: list[str]) -> int:
+    from ..sweep import require_done
+
     ap = argparse.ArgumentParser(prog=f"physgraph {cmd}", description=__doc__.split("\n")[0])
     ap.add_argument("run_dir", type=Path, help="a run folder (scene_graph.json, optional "
                     "geometry.npz) or a scene's gt/ folder")
@@ -88,11 +90,14 @@ def main(cmd: str, argv: list[str]) -> int:
     ap.add_argument("--api-base", default="")
     ap.add_argument("--api-key-env", default="")
     ap.add_argument("--max-retries", type=int, default=2)
+    ap.add_argument("--allow-incomplete", action="store_true",
+                    help="read RUN_DIR even if its status.json says it did not finish")
     args = ap.parse_args(argv)
     if args.top_k < 1:
         raise ConfigError("--top-k must be >= 1")
     if (args.query is None) == (args.eval is None):
         ap.error("give either a QUERY or --eval SCENE_DIR")
+    require_done(args.run_dir, args.allow_incomplete)
     graph, points = load_run(args.run_dir)
     reasoner = _reasoner(args)
     if args.eval is not None:
