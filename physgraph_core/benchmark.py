@@ -197,6 +197,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
 
     from .metrics import evaluate
     from .metrics.files import load_ground_truth
+    from .metrics.records import scene_records
     from .pipeline.run import SceneGraphBuilder
     from .point_sets import graph_points
 
@@ -247,6 +248,8 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
         out["metrics"] = {k: m[k] for k in ("objects", "segmentation", "mass", "articulation",
                                             "scene_graph") if k in m}
         out["false_joints"] = scene_false_joints(out)
+        out["records"] = scene_records(out["scene"], graph.objects, truth.graph.objects,
+                                       truth.points, points)
         if truth.affordances is not None:  # the offline query reasoner on this graph
             from .affordance_query import evaluate_affordance
 

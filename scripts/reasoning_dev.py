@@ -23,17 +23,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from scipy.spatial import cKDTree
-
 from physgraph_core.benchmark import _components
-from physgraph_core.metrics.articulation import articulation_metrics, joint_pairs
+from physgraph_core.metrics.articulation import articulation_metrics
 from physgraph_core.metrics.files import load_ground_truth
 from physgraph_core.metrics.mass import mass_metrics
-from physgraph_core.metrics.objects import OBJECT_IOU_MIN, match_objects
-from physgraph_core.metrics.parts import PART_OVERLAP_RADIUS_M, overlap_fraction
 from physgraph_core.metrics.pooled import pooled_articulation
-from physgraph_core.pipeline.articulation import axis_angle
+from physgraph_core.metrics.records import (false_joint_records, joint_records, object_pairs,
+                                            object_records)
 from physgraph_core.pipeline.params import PipelineParams
 from physgraph_core.pipeline.reasoning import reason_object
 from physgraph_core.pipeline.run import SceneGraphBuilder
@@ -65,56 +61,6 @@ def perceive(suite: Path, cache: Path, detector: str, embedder: str = "color_his
         print(f"{d.name}: {len(tracked)} objects, {time.perf_counter() - t0:.0f} s", flush=True)
 
 
-def _joint_records(scene: str, pairs: list[tuple[Any, Any]], gt_points: Any
-                   ) -> list[dict[str, Any]]:
-    """One record per GT joint of a matched object: matched part, types, angle, cost."""
-    out = []
-    for po, go in pairs:
-        matches = {m.gt: m for m in joint_pairs(po, go, None, gt_points)}
-        parts = {p.id: p for p in po.parts}
-        for g in go.parts:
-            if g.joint is None:
-                continue
-            r: dict[str, Any] = {"scene": scene, "object": go.label, "gt": g.id,
-                                 "gt_label": g.label, "gt_type": g.joint.type}
-            m = matches.get(g.id)
-            if m is not None:
-                p = parts[m.pred]
-                a = np.asarray(p.joint.axis, float) / np.linalg.norm(p.joint.axis)
-                b = np.asarray(g.joint.axis, float) / np.linalg.norm(g.joint.axis)
-                r.update(pred=p.id, pred_label=p.label, pred_type=p.joint.type,
-                         cost_m=m.cost_m, oe_deg=float(np.degrees(axis_angle(a, b))))
-            out.append(r)
-    return out
-
-
-def _false_joints(scene: str, objs: list[Any], pairs: list[tuple[Any, Any]], gt_points: Any
-                  ) -> list[dict[str, Any]]:
-    """One record per predicted joint that matches no GT joint (what lowers the paper's
-    accuracy), with the GT part most of its points lie on (2 cm overlap)."""
-    out = []
-    for po in objs:
-        go = next((g for p, g in pairs if p is po), None)
-        got = set() if go is None else {m.pred for m in joint_pairs(po, go, None, gt_points)}
-        trees = {} if go is None else {g.id: cKDTree(gt_points.parts[g.id]) for g in go.parts
-                                       if g.id in gt_points.parts}
-        labels = {} if go is None else {g.id: g.label for g in go.parts}
-        for p in po.parts:
-            if p.joint is None or p.id in got:
-                continue
-            r: dict[str, Any] = {"scene": scene, "object": po.label, "pred": p.id,
-                                 "pred_label": p.label, "pred_type": p.joint.type}
-            if go is None:
-                r["on"] = "no matched object"
-            elif p.points is not None and len(p.points) and trees:
-                pts = np.asarray(p.points, float).reshape(-1, 3)
-                share, gid = max((overlap_fraction(pts, t, PART_OVERLAP_RADIUS_M), gid)
-                                 for gid, t in trees.items())
-                r["on"] = f"{gid} {labels[gid]} ({share:.2f})"
-            out.append(r)
-    return out
-
-
 def reason(suite: Path, cache: Path, part_segmenter: str, detector: str,
            reasoner: str = "rules") -> dict[str, Any]:
     comps = _components(detector, part_segmenter, reasoner=reasoner)
@@ -130,16 +76,13 @@ def reason(suite: Path, cache: Path, part_segmenter: str, detector: str,
                 for o in tracked]
         truth = load_ground_truth(d)
         gt = truth.graph
-        pairs = [(objs[m.pred], gt.objects[m.gt])
-                 for m in match_objects(objs, gt.objects, OBJECT_IOU_MIN)]
+        pairs = object_pairs(objs, gt.objects)
         seen = truth.visibility.observable() if truth.visibility is not None else None
         art, _ = articulation_metrics(objs, gt.objects, pairs, None, truth.points, seen)
         rows.append(art)
-        matched = {id(g): p for p, g in pairs}
-        objects += [{"scene": d.name, "gt": g.label, "pred": matched[id(g)].label
-                     if id(g) in matched else None} for g in gt.objects]
-        records += _joint_records(d.name, pairs, truth.points)
-        false += _false_joints(d.name, objs, pairs, truth.points)
+        objects += object_records(d.name, gt.objects, pairs)
+        records += joint_records(d.name, pairs, truth.points)
+        false += false_joint_records(d.name, objs, pairs, truth.points)
         pairs_all += pairs
     return {"articulation": pooled_articulation(rows), "mass": mass_metrics(pairs_all),
             "reasoning_s": round(time.perf_counter() - t0, 1), "joints": records,
@@ -175,10 +118,10 @@ def main() -> None:
               f"{r['pred_type']} on {r.get('on', '-')}")
     wrong: dict[tuple[str, str], int] = {}
     for o in result["objects"]:
-        if o["pred"] != o["gt"]:
-            key = (o["gt"], o["pred"] or "missed")
+        if o["pred_label"] != o["gt_label"]:
+            key = (o["gt_label"], o["pred_label"] or "missed")
             wrong[key] = wrong.get(key, 0) + 1
-    right = sum(o["pred"] == o["gt"] for o in result["objects"])
+    right = sum(o["pred_label"] == o["gt_label"] for o in result["objects"])
     print(f"objects: {right} / {len(result['objects'])} matched with the GT label; "
           "wrong: " + ", ".join(f"{g} -> {p} x{n}" for (g, p), n in sorted(
               wrong.items(), key=lambda kv: -kv[1])))

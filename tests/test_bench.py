@@ -10,6 +10,7 @@ import pytest
 from physgraph_core.benchmark import (ORACLE_ROW, STAGES, BenchRow, false_joints, parse_row,
                                       resolve_rows, run_bench, side_by_side,
                                       side_by_side_cells, summarise)
+from physgraph_core.metrics.objects import OBJECT_IOU_MIN
 
 
 @pytest.fixture(scope="module")
@@ -56,6 +57,13 @@ def test_bench_ci_writes_bench_json(tmp_path: Path, ci_data: Path) -> None:
     for r in rows:
         art = r["metrics"]["articulation"]
         assert r["false_joints"] == art["n_pred"] - art["n_matched"] >= 0
+        rec = r["records"]  # the per-object evidence agrees with the pooled counts
+        assert len(rec["objects"]) == r["objects_gt"]
+        assert sum(o["pred"] is not None for o in rec["objects"]) == \
+            r["metrics"]["objects"]["n_matched"]
+        assert len(rec["false_joints"]) == r["false_joints"]
+        assert sum("pred" in j for j in rec["joints"]) == art["n_matched"]
+        assert all(o["iou"] >= OBJECT_IOU_MIN for o in rec["objects"] if o["pred"] is not None)
     per = saved["detectors"]["oracle"]["false_joints_per_scene"]
     assert per == pytest.approx(sum(r["false_joints"] for r in rows) / 3)
 
