@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from physgraph_core.benchmark import _components
+from physgraph_core.benchmark import Settings, _components, parse_settings
 from physgraph_core.metrics.articulation import articulation_metrics
 from physgraph_core.metrics.files import load_ground_truth
 from physgraph_core.metrics.mass import mass_metrics
@@ -41,7 +41,8 @@ def _scenes(suite: Path) -> list[Path]:
             if not d.name.startswith(".") and (d / "gt" / "scene_graph.json").is_file()]
 
 
-def perceive(suite: Path, cache: Path, detector: str, embedder: str = "color_hist") -> None:
+def perceive(suite: Path, cache: Path, detector: str, embedder: str = "color_hist",
+             settings: Settings | None = None) -> None:
     cache.mkdir(parents=True, exist_ok=True)
     for d in _scenes(suite):
         out = cache / f"{d.name}.pkl"
@@ -49,7 +50,7 @@ def perceive(suite: Path, cache: Path, detector: str, embedder: str = "color_his
             continue
         t0 = time.perf_counter()
         src = SceneFolderSource(SceneFolderConfig(path=str(d)))
-        comps = _components(detector, embedder=embedder)
+        comps = _components(detector, embedder=embedder, settings=settings)
         src.load_gt_ids = comps.need_ground_truth_ids()
         builder = SceneGraphBuilder(comps, up=src.up, frame_lookup=src.frame)
         for i in range(len(src)):
@@ -62,8 +63,8 @@ def perceive(suite: Path, cache: Path, detector: str, embedder: str = "color_his
 
 
 def reason(suite: Path, cache: Path, part_segmenter: str, detector: str,
-           reasoner: str = "rules") -> dict[str, Any]:
-    comps = _components(detector, part_segmenter, reasoner=reasoner)
+           reasoner: str = "rules", settings: Settings | None = None) -> dict[str, Any]:
+    comps = _components(detector, part_segmenter, reasoner=reasoner, settings=settings)
     mass = PipelineParams().mass
     rows, records, false, pairs_all, objects = [], [], [], [], []
     t0 = time.perf_counter()
@@ -98,12 +99,16 @@ def main() -> None:
     ap.add_argument("--part-segmenter", default="oracle")
     ap.add_argument("--embedder", default="color_hist", help="perceive: the embedder")
     ap.add_argument("--reasoner", default="rules", help="reason: the reasoner")
+    ap.add_argument("--set", nargs="+", default=[], dest="settings", metavar="STAGE.KEY=VALUE",
+                    help="backend config, as physgraph bench --set")
     ap.add_argument("--out", type=Path, help="write the figures and joint records here")
     args = ap.parse_args()
+    settings = parse_settings(args.settings)
     if args.mode == "perceive":
-        perceive(args.suite, args.cache, args.detector, args.embedder)
+        perceive(args.suite, args.cache, args.detector, args.embedder, settings)
         return
-    result = reason(args.suite, args.cache, args.part_segmenter, args.detector, args.reasoner)
+    result = reason(args.suite, args.cache, args.part_segmenter, args.detector, args.reasoner,
+                    settings)
     a, m = result["articulation"], result["mass"]
     print(json.dumps({**a, "alde": m["alde"], "mnre": m["mnre"],
                       "reasoning_s": result["reasoning_s"]}))
