@@ -99,3 +99,14 @@ def test_plugins_lists_every_kind() -> None:
     assert res.returncode == 0
     for word in ("dataset", "detector", "embedder", "map", "part_segmenter", "reasoner", "exporter"):
         assert word in res.stdout
+
+
+def test_version_is_the_installed_distributions() -> None:
+    from importlib.metadata import version
+
+    import physgraph_core
+
+    res = _run("--version")
+    assert res.returncode == 0
+    assert res.stdout.strip() == f"physgraph {physgraph_core.__version__}"
+    assert version("physgraph") == physgraph_core.__version__  # pyproject reads it from there

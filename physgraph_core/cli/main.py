@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import PhysGraphError
 
-USAGE = """usage: physgraph {run,demo,plugins,make-scene,bench-data,eval,bench,query,report,train} ...
+USAGE = """usage: physgraph [--version] {run,demo,plugins,make-scene,bench-data,eval,bench,query,report,train} ...
 
   run [OVERRIDES...] [-m]   compose conf/config.yaml with Hydra overrides and build a scene graph
   demo [--out DIR]          render the procedural demo scene and run the offline pipeline on it
@@ -76,6 +76,11 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(USAGE)
         return 0 if argv else 1
+    if argv[0] in ("-V", "--version"):
+        from .. import __version__
+
+        print(f"physgraph {__version__}")
+        return 0
     cmd, rest = argv[0], argv[1:]
     try:
         if cmd == "run":
