@@ -235,10 +235,8 @@ def test_the_default_model_is_the_shipped_file():
 
     path = default_model_path()
     assert path.parts[-3:] == ("learned", "models", "perception.onnx")
-    if path.is_file():
-        pytest.skip("weights are shipped: the missing-file error cannot be shown")
-    with pytest.raises(ConfigError, match="perception.onnx does not exist.*physgraph train"):
-        load_registry().create("detector", {"name": "learned"}, "detector")
+    det = load_registry().create("detector", {"name": "learned"}, "detector")  # no model key
+    assert Path(det.runtime.path).resolve() == path.resolve()
 
 
 def test_missing_onnxruntime_names_the_install(tiny_learned_model, monkeypatch):

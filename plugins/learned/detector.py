@@ -42,9 +42,11 @@ class LearnedConfig(PluginConfig):
 @dataclass
 class LearnedDetectorConfig(LearnedConfig):
     name: str = "learned"
-    fg_threshold: float = 0.5  # foreground probability of an object pixel
+    # fg_threshold and nms_size chosen on dev (scripts/tune_learned_detector.py,
+    # docs/backends-learned.md): per-frame instance IoU 0.633 against 0.602 at 0.5 / 5
+    fg_threshold: float = 0.4  # foreground probability of an object pixel
     min_cells: int = 8  # stride-4 cells an instance needs (group_instances' min_pixels)
-    nms_size: int = 5  # window (cells) of the centre-vote peak search
+    nms_size: int = 7  # window (cells) of the centre-vote peak search
     sigma: float = 1.0  # blur (cells) of the centre votes
     min_area_fraction: float = 0.0005  # of the frame: smaller masks are dropped
     label_threshold: float = 0.5  # category probability under which the label is "object"

@@ -40,7 +40,7 @@ from physgraph_core.pipeline.visual_prompt import in_plane_axes
 from physgraph_core.types import PartAnswer, PartView, ReasoningView, ViewAnswer
 
 from ..reasoners.rules import (UNINFORMATIVE_LABELS, RulesReasoner, RulesReasonerConfig, _door,
-                               _edge_along, _hinge)
+                               _edge_along, _front_normal, _hinge)
 from .runtime import FrameOutputs, best_class, get_runtime
 
 __all__ = ["LearnedRulesConfig", "LearnedRulesReasoner", "PartEvidence", "ViewEvidence",
@@ -65,7 +65,7 @@ LABEL_MOTIONS: dict[str, frozenset[str]] = {
     "knob": frozenset({"turn_normal"}), "cap": frozenset({"turn_normal", "slide_normal"}),
     "button": frozenset({"slide_normal"})}
 # the model's part class -> the label the rules' motion logic starts from
-RULES_LABEL = {"door": "front", "drawer": "open_drawer", "lid": "lid", "handle": "handle",
+RULES_LABEL = {"door": "front", "drawer": "front", "lid": "lid", "handle": "handle",
                "knob": "knob", "button": "button"}
 
 
@@ -101,10 +101,15 @@ class ViewEvidence:
     category_from: str = "rules"  # who named the prior category: model, detector, rules
 
 
+LEVEL_COS = 0.8  # |normal . up| above this, a part shows its top (the rules' level_cos)
+
+
 def motion_answer(view: ReasoningView, part: PartView, motion: str, label: str
                   ) -> PartAnswer | None:
     """The answer a motion class means for ``part``, from the rules' geometric cues; None
-    where the geometry cannot say (no in-plane edge to slide along)."""
+    where the geometry cannot say (no in-plane edge to slide along). A part sliding along
+    its normal whose visible plane is level (an open drawer seen from above: its floor,
+    not its front) slides along the object's facing instead, as the rules' open drawer."""
     i = part.index
     if motion == "fixed":
         return PartAnswer(i, label, "fixed")
@@ -117,6 +122,11 @@ def motion_answer(view: ReasoningView, part: PartView, motion: str, label: str
     if motion == "turn_normal":  # a cap turns about the up axis (the rules' cue)
         return PartAnswer(i, label, "revolute", spin_axis="up" if label == "cap" else "normal")
     if motion == "slide_normal":
+        up = view.up / np.linalg.norm(view.up)
+        if abs(float(part.normal @ up)) > LEVEL_COS and label != "button":
+            edge = _edge_along(part, _front_normal(view, up))
+            if edge is not None:
+                return PartAnswer(i, label, "prismatic", slide_edge=edge)
         return PartAnswer(i, label, "prismatic")  # no slide edge: along the normal
     if motion == "slide_plane":
         h_axis, v_axis = in_plane_axes(part.normal, view.up / np.linalg.norm(view.up),
