@@ -24,12 +24,18 @@ def write_bytes(path: Path, data: bytes) -> Path:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; the result is not
-        os.replace(tmp, path)
+        publish(Path(tmp), path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def publish(tmp: Path, path: Path) -> None:
+    """Rename the finished temporary file ``tmp`` to ``path`` with the usual permissions
+    (``mkstemp`` makes it private; the result is not)."""
+    os.chmod(tmp, 0o666 & ~_umask())
+    os.replace(tmp, path)
 
 
 def write_text(path: Path, text: str) -> Path:

@@ -183,6 +183,9 @@ def test_onnx_export_matches_torch(full_run, tmp_path):
 
     model = full_run.model  # trained a little, so the heads' outputs are not all ~0
     report = export_onnx(model, tmp_path / "model.onnx", size=(W, H))
+    (tmp_path / "plain").write_text("x")  # a file made the ordinary way, for its mode
+    assert ((tmp_path / "model.onnx").stat().st_mode & 0o777
+            == (tmp_path / "plain").stat().st_mode & 0o777)  # not mkstemp's private 0600
     assert set(report["max_abs_diff"]) >= {"foreground", "offset", "category", "features"}
     sess = load_session(tmp_path / "model.onnx", threads=1)
     frame = synthetic_frame(11)

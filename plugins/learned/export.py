@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from physgraph_core.atomic import write_json
+from physgraph_core.atomic import publish, write_json
 from physgraph_core.errors import ConfigError
 
 from ..onnx_session import open_session
@@ -86,7 +86,7 @@ def export_onnx(model: PerceptionNet, path: str | Path, size: tuple[int, int] = 
             if bad:
                 raise ValueError(f"ONNX export of {path.name} does not match torch: "
                                  + "; ".join(bad))
-        os.replace(tmp, path)
+        publish(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
         model.train(was_training)
