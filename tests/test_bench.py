@@ -233,7 +233,8 @@ def test_bench_several_suites_layout(tmp_path: Path, monkeypatch: pytest.MonkeyP
                         lambda name: [SimpleNamespace(name=n) for n in recipes[name]])
 
     def fake_run(scene_dir: str, detector: str, reasoning: bool = True, stride: int = 1,
-                 part_segmenter: str = "geometric") -> dict:
+                 part_segmenter: str = "geometric", embedder: str = "color_hist",
+                 reasoner: str = "rules", settings: dict | None = None) -> dict:
         ran.append((Path(scene_dir).parent.name, Path(scene_dir).name, detector,
                     part_segmenter, stride))
         art = _art(3, 2 if detector == "geometric" else 3)
