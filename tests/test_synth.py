@@ -9,6 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
+from physgraph_core.errors import InputError
+
 from physgraph_core.synth import build_demo_scene, load_materials, render_frame, write_scene
 from physgraph_core.synth import materials as synth_materials
 from physgraph_core.synth import writer as synth_writer
@@ -186,11 +188,14 @@ def test_failed_write_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyP
         write_scene(build_demo_scene(0), out, progress=False, **SMALL)
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
-    # An existing folder survives a failed overwrite untouched.
+    # An existing folder survives a failed (forced) overwrite untouched; unforced, a
+    # folder that is not a scene is refused before anything is written.
     out.mkdir()
     (out / "keep.txt").write_text("x")
-    with pytest.raises(RuntimeError):
+    with pytest.raises(InputError, match="not a PhysGraph scene.*--force"):
         write_scene(build_demo_scene(0), out, progress=False, **SMALL)
+    with pytest.raises(RuntimeError):
+        write_scene(build_demo_scene(0), out, progress=False, force=True, **SMALL)
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["scene"]
 
