@@ -138,6 +138,8 @@ def run_lock(folder: Path) -> Iterator[None]:
         with os.fdopen(fd, "w") as f:
             json.dump(me, f)
         break
+    else:  # taken over twice and lost both times: another run is starting right now
+        raise RunLocked(f"another run is starting in {folder}; try again", path=folder)
     try:
         yield
     finally:
@@ -194,7 +196,7 @@ def record_outputs(folder: Path, paths: Iterable[Path]) -> Path:
     files: set[str] = set()
     for p in paths:
         p = Path(p).resolve()
-        for f in (sorted(x for x in p.rglob("*") if x.is_file()) if p.is_dir() else [p]):
+        for f in (p.rglob("*") if p.is_dir() else [p]):
             if folder in f.parents and f.is_file():
                 files.add(f.relative_to(folder).as_posix())
     return write_json(folder / OUTPUTS_FILE, {"files": sorted(files)})

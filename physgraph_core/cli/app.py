@@ -262,5 +262,4 @@ def hydra_entry(argv: list[str]) -> int:
     return call_hydra(_main, "physgraph run", argv, status)
 
 
-
 __all__ = ["MULTI_KINDS", "RunResult", "hydra_entry", "run_job"]

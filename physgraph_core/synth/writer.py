@@ -149,17 +149,17 @@ def is_scene_folder(path: Path) -> bool:
             and all(p.name in SCENE_ENTRIES for p in path.iterdir()))
 
 
-def check_replaceable(path: Path, force: bool = False, what: str = "scene") -> None:
+def check_replaceable(path: Path, force: bool = False) -> None:
     """Refuse to replace ``path`` unless it is missing, an empty folder or a scene folder
     (or ``force``): a user's folder or file given as ``--out`` must never be deleted."""
     path = Path(path)
-    if force or not path.exists() and not path.is_symlink():
+    if force or (not path.exists() and not path.is_symlink()):
         return
     if path.is_dir() and not path.is_symlink() and (is_scene_folder(path)
                                                       or not any(path.iterdir())):
         return
     kind = "a folder that is not a PhysGraph scene" if path.is_dir() else "not a folder"
-    raise InputError(f"--out {path} is {kind}; writing the {what} would replace what it "
+    raise InputError(f"--out {path} is {kind}; writing the scene would replace what it "
                      "holds (choose another --out, or pass --force)", path=path)
 
 

@@ -101,15 +101,13 @@ class ViewEvidence:
     category_from: str = "rules"  # who named the prior category: model, detector, rules
 
 
-LEVEL_COS = 0.8  # |normal . up| above this, a part shows its top (the rules' level_cos)
-
-
-def motion_answer(view: ReasoningView, part: PartView, motion: str, label: str
-                  ) -> PartAnswer | None:
+def motion_answer(view: ReasoningView, part: PartView, motion: str, label: str,
+                  level_cos: float = RulesReasonerConfig.level_cos) -> PartAnswer | None:
     """The answer a motion class means for ``part``, from the rules' geometric cues; None
     where the geometry cannot say (no in-plane edge to slide along). A part sliding along
     its normal whose visible plane is level (an open drawer seen from above: its floor,
-    not its front) slides along the object's facing instead, as the rules' open drawer."""
+    not its front; ``|normal . up| > level_cos``, the rules' test) slides along the
+    object's facing instead, as the rules' open drawer."""
     i = part.index
     if motion == "fixed":
         return PartAnswer(i, label, "fixed")
@@ -123,7 +121,7 @@ def motion_answer(view: ReasoningView, part: PartView, motion: str, label: str
         return PartAnswer(i, label, "revolute", spin_axis="up" if label == "cap" else "normal")
     if motion == "slide_normal":
         up = view.up / np.linalg.norm(view.up)
-        if abs(float(part.normal @ up)) > LEVEL_COS and label != "button":
+        if abs(float(part.normal @ up)) > level_cos and label != "button":
             edge = _edge_along(part, _front_normal(view, up))
             if edge is not None:
                 return PartAnswer(i, label, "prismatic", slide_edge=edge)
@@ -254,7 +252,7 @@ class LearnedRulesReasoner(RulesReasoner):
         new: PartAnswer | None = None
         if motion is not None:
             label = self._label_for(cls, a.label, motion, pv, view)
-            new = motion_answer(view, pv, motion, label)
+            new = motion_answer(view, pv, motion, label, self.cfg.level_cos)
             if new is not None:
                 new.confidence = float(pe.motion_p)
                 decided["motion"] += 1
@@ -268,7 +266,8 @@ class LearnedRulesReasoner(RulesReasoner):
                 probs = pe.motion_probs
                 ranked = sorted(CLASS_MOTIONS[cls],
                                 key=lambda m: -float(probs[self.motion_classes.index(m)]))
-                new = next((n for n in (motion_answer(view, pv, m, cls) for m in ranked)
+                new = next((n for n in (motion_answer(view, pv, m, cls, self.cfg.level_cos)
+                                        for m in ranked)
                             if n is not None), PartAnswer(pv.index, cls, "fixed"))
                 new.confidence = min(a.confidence, self.cfg.guess_confidence)
         if new is None:

@@ -26,7 +26,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
-import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -35,6 +34,7 @@ from torch.utils.data import Dataset
 from physgraph_core.atomic import write_bytes
 from physgraph_core.errors import ConfigError
 
+from .inputs import resize_nearest, resize_rgb
 from .model import PerceptionNet, class_names, pretrained_weights_path
 
 __all__ = [
@@ -112,15 +112,10 @@ def flip_motion_table(names: Sequence[str] | None = None) -> np.ndarray:
 
 
 def _resize(a: np.ndarray, size: tuple[int, int], area: bool = False) -> np.ndarray:
+    """``a`` at ``size`` = (w, h) as serving resizes it (``inputs.py``): RGB averaged,
+    everything else nearest by pixel centres."""
     w, h = size
-    if a.shape[1] == w and a.shape[0] == h:
-        return a
-    interp = cv2.INTER_AREA if area else cv2.INTER_NEAREST
-    if a.dtype in (np.int32, np.int64):  # cv2 resizes no int64 and nearest only keeps ids
-        ys = np.minimum((np.arange(h) + 0.5) * a.shape[0] / h, a.shape[0] - 1).astype(int)
-        xs = np.minimum((np.arange(w) + 0.5) * a.shape[1] / w, a.shape[1] - 1).astype(int)
-        return a[ys][:, xs]
-    return cv2.resize(a, (w, h), interpolation=interp)
+    return resize_rgb(a, w, h) if area else resize_nearest(a, w, h)
 
 
 class TargetDataset(Dataset):
