@@ -10,6 +10,7 @@ defaults:
   - part_segmenter: geometric
   - reasoner: rules
   - exporter: [json, mujoco, urdf, viewer]
+  - override hydra/job_logging: physgraph  # physgraph_core/logs.py
   - _self_
 
 # The method's parameters (paper defaults); see physgraph_core/pipeline/params.py.
@@ -42,6 +43,7 @@ hydra:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
   job:
+    name: physgraph  # the run log is <run dir>/physgraph.log
     chdir: false
   callbacks:
     # sweep.json over all runs when a multirun ends; lists failed runs (exit code 2)

@@ -5,6 +5,10 @@
 #   physgraph train hydra.run.dir=outputs/train/a    # rerun into it: resumes its checkpoint
 # Choose on `dev` (metrics.json, what `physgraph report` tabulates); `heldout` is for
 # reporting only (eval.heldout=true) and is written to model.json alone.
+defaults:
+  - override hydra/job_logging: physgraph
+  - _self_
+
 data:
   suite: train          # the suite trained on (train; never dev or heldout)
   count: 40             # scenes of the train suite (scene i is the same for every count)
@@ -67,6 +71,7 @@ hydra:
     dir: multirun/train/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
   job:
+    name: physgraph  # the run log is <run dir>/physgraph.log
     chdir: false
   callbacks:
     sweep_summary:

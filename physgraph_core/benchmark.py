@@ -30,6 +30,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .metrics.pooled import pool_metrics
+from .progress import progress_task
 
 DEFAULT_DETECTORS = ("geometric",)  # the legacy ``--detectors`` default
 BASELINE = ("geometric", "connected_components")  # compared on instance IoU
@@ -437,13 +438,15 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
         write_suite(suite, data / suite, progress=progress)
         recipes = suite_recipes(suite)
         runs: dict[BenchRow, list[dict[str, Any]]] = {r: [] for r in bench_rows}
-        for recipe in recipes:
-            for row in bench_rows:
-                if progress:
-                    print(f"[bench] {suite}/{recipe.name} row={row.label}")
-                runs[row].append(run(str(data / suite / recipe.name), row.detector,
-                                     reasoning, 1, row.part_segmenter, row.embedder,
-                                     row.reasoner, per_row[row]))
+        with progress_task(f"bench {suite}", len(recipes) * len(bench_rows),
+                           progress) as task:
+            for recipe in recipes:
+                for row in bench_rows:
+                    task.describe(f"bench {suite}/{recipe.name} {row.label}")
+                    runs[row].append(run(str(data / suite / recipe.name), row.detector,
+                                         reasoning, 1, row.part_segmenter, row.embedder,
+                                         row.reasoner, per_row[row]))
+                    task.advance()
         entry: dict[str, Any] = {
             "scene_names": [r.name for r in recipes],
             "rows": {row.label: {**row._asdict(), "settings": per_row[row], **summarise(rs),
@@ -469,9 +472,14 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
     if _default_on(scaling, len(names)):
         write_suite("scaling", data / "scaling", progress=progress)
         head = bench_rows[0]
-        scale_rows = [run(str(data / "scaling" / r.name), head.detector, False, 1,
-                          head.part_segmenter, head.embedder, head.reasoner, per_row[head])
-                      for r in suite_recipes("scaling")]
+        scale_rows = []
+        scaling = suite_recipes("scaling")
+        with progress_task("bench scaling", len(scaling), progress) as task:
+            for r in scaling:
+                scale_rows.append(run(str(data / "scaling" / r.name), head.detector, False, 1,
+                                      head.part_segmenter, head.embedder, head.reasoner,
+                                      per_row[head]))
+                task.advance()
         small, large = scale_rows[0], scale_rows[-1]
         result["scaling"] = {
             "scenes": scale_rows,
@@ -490,11 +498,12 @@ def _baseline(run: Any, suite: str, recipes: Sequence[Any], data: Path,
               detectors: Sequence[str], stride: int, progress: bool) -> dict[str, Any]:
     """Class-agnostic instance IoU of ``detectors`` on every ``stride``-th frame of a suite."""
     comp: dict[str, list[dict[str, Any]]] = {d: [] for d in detectors}
-    for recipe in recipes:
-        for det in detectors:
-            if progress:
-                print(f"[bench] {suite}/{recipe.name} detector={det} stride={stride}")
-            comp[det].append(run(str(data / suite / recipe.name), det, True, stride))
+    with progress_task(f"baseline {suite}", len(recipes) * len(detectors), progress) as task:
+        for recipe in recipes:
+            for det in detectors:
+                task.describe(f"baseline {suite}/{recipe.name} {det} (every {stride}th frame)")
+                comp[det].append(run(str(data / suite / recipe.name), det, True, stride))
+                task.advance()
     return {
         "stride": stride,
         "instance_iou": {d: summarise(r).get("instance_iou") for d, r in comp.items()},

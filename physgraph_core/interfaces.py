@@ -34,6 +34,11 @@ class PluginConfig:
 
     name: str = ""
 
+    def model_files(self) -> dict[str, str]:
+        """The model files this config needs, by field name ('' = not set): what
+        ``physgraph plugins`` checks for readiness. Weight-backed backends override it."""
+        return {}
+
 
 class DataSource(ABC):
     """A sequence of posed RGB-D frames, optionally with ground truth."""

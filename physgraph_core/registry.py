@@ -9,8 +9,9 @@ from a config node by its ``name`` field only: no config ever names an import pa
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal, cast, get_args
 
 import pluggy
@@ -19,6 +20,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from . import hookspecs
 from .errors import ConfigError, PluginNotFoundError
+from .optional import missing, pip_name
 from .interfaces import (
     DataSource,
     Detector,
@@ -60,6 +62,19 @@ class PluginSpec:
     config: type[PluginConfig]
     description: str
     package: str = "?"
+    requires: tuple[str, ...] = ()  # optional modules the backend imports when built
+
+
+def readiness(spec: PluginSpec) -> str:
+    """``ready``, or what the plugin's default config still needs: packages that are not
+    installed (found by spec, never imported) and model files that are unset or absent."""
+    needs = [pip_name(m) for m in missing(spec.requires)]
+    for key, path in spec.config(name=spec.name).model_files().items():
+        if not path:
+            needs.append(f"{spec.kind}.{key}=PATH")
+        elif not Path(path).expanduser().exists():
+            needs.append(f"{spec.kind}.{key} ({path} is missing)")
+    return "ready" if not needs else "needs: " + ", ".join(needs)
 
 
 class Registry:
@@ -78,8 +93,12 @@ class Registry:
         factory: Callable[[Any], Any],
         config: type[PluginConfig],
         description: str,
+        requires: Sequence[str] = (),
     ) -> None:
-        """Declare one plugin; called from a ``physgraph_register`` hook."""
+        """Declare one plugin; called from a ``physgraph_register`` hook. ``requires`` names
+        the optional modules it imports when built (``import`` names: ``open_clip``), for
+        the readiness ``physgraph plugins`` shows; the backend itself imports them through
+        ``physgraph_core.optional.require``, after checking its own settings."""
         if kind not in KINDS:
             raise ConfigError(f"plugin {name!r} declares unknown kind {kind!r}; kinds: {KINDS}")
         if not (dataclasses.is_dataclass(config) and issubclass(config, PluginConfig)):
@@ -91,7 +110,7 @@ class Registry:
                 f"plugin {kind}/{name} registered twice (by {other} and {self._current_package})"
             )
         self._specs[key] = PluginSpec(kind, name, factory, config, description,
-                                      self._current_package)
+                                      self._current_package, tuple(requires))
 
     # -- lookup --------------------------------------------------------------------------
     def specs(self, kind: str | None = None) -> list[PluginSpec]:

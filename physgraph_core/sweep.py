@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import os
 import signal
 import socket
@@ -29,6 +30,8 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from .atomic import write_json
+
+log = logging.getLogger("physgraph")
 
 T = TypeVar("T")
 
@@ -216,33 +219,36 @@ def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
     try:  # resolving the config may fail too (an unset ${oc.env:...}): recorded
         digest = digest_of()
         if multirun and is_done(out_dir, digest):
-            print(f"physgraph: {out_dir}: done before with this config, kept")
+            log.info("physgraph: %s: done before with this config, kept", out_dir)
             return None
         with run_lock(out_dir), sigterm_raises():
             started = mark_running(out_dir, digest)
             return work(digest), digest, started
     except RunLocked as exc:  # the folder is another run's: its status stays as it is
         status["code"] = 2
-        print(f"physgraph: error: {exc}", file=sys.stderr)
+        log.error("physgraph: error: %s", exc)
         if multirun:
             return None
         raise SystemExit(2) from None
     except (KeyboardInterrupt, Interrupted) as exc:
         why = str(exc) or "SIGINT"
         mark_interrupted(out_dir, digest, started, why)
-        print(f"physgraph: interrupted ({why}); {out_dir} is marked interrupted (a rerun "
-              "into it resumes what can be resumed)", file=sys.stderr)
+        log.warning("physgraph: interrupted (%s); %s is marked interrupted (a rerun into it "
+                    "resumes what can be resumed)", why, out_dir)
         raise SystemExit(EXIT_INTERRUPTED) from None
     except Exception as exc:  # noqa: BLE001 - recorded in status.json; see below
         mark_failed(out_dir, digest, started, exc)
         status["code"] = 2
         if not isinstance(exc, PhysGraphError):
-            if multirun:  # the other runs of the sweep go on; the traceback is kept
-                print(f"physgraph: run {out_dir} failed: {type(exc).__name__}: {exc}",
-                      file=sys.stderr)
+            # the traceback goes to the run log; a single run also shows it (a bug of ours)
+            log.error("physgraph: run %s failed", out_dir, exc_info=exc,
+                      extra={"file_only": True})
+            if multirun:  # the other runs of the sweep go on
+                log.error("physgraph: run %s failed: %s: %s (traceback in its log)", out_dir,
+                          type(exc).__name__, exc)
                 return None
             raise
-        print(f"physgraph: error: {exc}", file=sys.stderr)
+        log.error("physgraph: error: %s", exc)
         if multirun:
             return None
         raise SystemExit(2) from None
@@ -313,6 +319,7 @@ class SweepSummary(Callback):  # type: ignore[misc,valid-type]
         failed = [r for r in summary["runs"] if r["state"] != "done"]
         FAILED_RUNS[:] = [r["run"] for r in failed]
         counts = ", ".join(f"{n} {state}" for state, n in sorted(summary["counts"].items()))
+        # the sweep's summary, like a run's table: stdout (the full record is sweep.json)
         print(f"physgraph: sweep {sweep_dir}: {len(summary['runs'])} runs ({counts})")
         for r in failed:
             print(f"  run {r['run']}: {r['state']}: {r['error'] or ''}".rstrip(": "))

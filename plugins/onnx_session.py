@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from physgraph_core.errors import ConfigError
+from physgraph_core.optional import require
 
 _ORT_TYPES: dict[str, type] = {
     "tensor(float)": np.float32,
@@ -28,12 +29,8 @@ _ORT_TYPES: dict[str, type] = {
 
 
 def _onnxruntime() -> Any:
-    try:
-        import onnxruntime
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ConfigError("the ONNX backends need onnxruntime: pip install 'physgraph[onnx]' "
-                          "(or onnxruntime-gpu for CUDAExecutionProvider)") from exc
-    return onnxruntime
+    return require("onnxruntime", "the ONNX backends",
+                   note="or onnxruntime-gpu for CUDAExecutionProvider")
 
 
 def open_session(path: str, key: str, what: str, *, providers: Sequence[str], threads: int,

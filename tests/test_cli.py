@@ -43,6 +43,12 @@ def test_demo_end_to_end_finds_drawer_and_door(tmp_path: Path) -> None:
     model = mujoco.MjModel.from_xml_path(str(run / "mujoco" / "scene.xml"))
     assert model.njnt == 2
     assert "outputs in" in res.stdout
+    # PhysGraph's messages in the run log; other libraries' INFO lines and bars nowhere
+    log = (run / "physgraph.log").read_text()
+    assert "graph: 4 objects" in log and "exporter mujoco" in log and "metrics: " in log
+    assert "[physgraph][INFO]" in log and "OpenGL" not in log
+    assert "sentence_transformers" not in log + res.stderr
+    assert "Loading weights" not in res.stdout + res.stderr
 
 
 def test_run_with_overrides_writes_the_run_directory(small_scene: Path, tmp_path: Path) -> None:
@@ -57,6 +63,10 @@ def test_run_with_overrides_writes_the_run_directory(small_scene: Path, tmp_path
     assert not (out / "mujoco").exists()
     prov = json.loads((out / "provenance.json").read_text())
     assert prov["params"]["association"]["delta_s"] == 0.4
+    log = (out / "physgraph.log").read_text()  # the job is named physgraph, not app
+    assert "detector=geometric" in log and "exporter json: 1 files" in log
+    assert not (out / "app.log").exists()
+    assert "exporter json" not in res.stderr  # INFO stays in the log; the terminal is quiet
 
 
 def test_multirun_sweeps_a_parameter(small_scene: Path, tmp_path: Path) -> None:
@@ -110,3 +120,27 @@ def test_version_is_the_installed_distributions() -> None:
     assert res.returncode == 0
     assert res.stdout.strip() == f"physgraph {physgraph_core.__version__}"
     assert version("physgraph") == physgraph_core.__version__  # pyproject reads it from there
+
+
+def test_bash_completion_completes_subcommands_and_run_overrides(tmp_path: Path) -> None:
+    """The script ``physgraph run -sc install=bash`` prints, driven as bash drives it."""
+    script = tmp_path / "complete.sh"
+    script.write_text(
+        'eval "$(physgraph run -sc install=bash)"\n'
+        'ask() { COMP_WORDS=("$@"); COMP_CWORD=$(( $# - 1 )); COMP_LINE="$*"; '
+        'COMP_POINT=${#COMP_LINE}; _physgraph_completion; echo "${COMPREPLY[*]}"; }\n'
+        "ask physgraph be\n"
+        "ask physgraph run detector=ge\n"
+        "ask physgraph run pipeline.mass.n_vo\n"
+        "ask physgraph train data.cou\n")
+    env = {**os.environ, "PATH": f"{BIN.parent}{os.pathsep}{os.environ['PATH']}"}
+    res = subprocess.run(["bash", str(script)], capture_output=True, text=True, timeout=120,
+                         env=env)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert lines[0].split() == ["bench-data", "bench"]
+    assert lines[1] == "detector=geometric"
+    assert lines[2] == "pipeline.mass.n_voxels="
+    assert lines[3] == "data.count="
+    other = _run("run", "-sc", "install=fish")
+    assert other.returncode == 2 and "bash" in other.stderr

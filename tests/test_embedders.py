@@ -260,7 +260,7 @@ def test_open_clip_backend_plumbing_matches_transformers(
 
 def test_open_clip_backend_without_open_clip(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "open_clip", None)  # import open_clip -> ImportError
-    with pytest.raises(ConfigError, match="open_clip cannot be imported"):
+    with pytest.raises(ConfigError, match=r"needs open_clip_torch, which is not installed: pip install .physgraph\[clip\]."):
         create({"name": "clip", "backend": "open_clip", "checkpoint_path": "x.bin"})
 
 

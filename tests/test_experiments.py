@@ -169,7 +169,8 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(small_scene:
     kept = (tmp_path / "0" / "scene_graph.json").stat().st_mtime_ns
     res = _run(*args, "pipeline.association.lambda_geo=0.1,0.5")
     assert res.returncode == 0, res.stderr[-3000:]
-    assert f"{tmp_path / '0'}: done before with this config, kept" in res.stdout
+    log = (tmp_path / "0" / "physgraph.log").read_text()  # the run log says why it was kept
+    assert f"{tmp_path / '0'}: done before with this config, kept" in log
     assert (tmp_path / "0" / "scene_graph.json").stat().st_mtime_ns == kept
     assert json.loads((tmp_path / "1" / "status.json").read_text())["state"] == "done"
     counted = [r["run"] for r in json.loads((tmp_path / "sweep.json").read_text())["runs"]]
@@ -177,7 +178,7 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(small_scene:
     # a run whose config changed is redone, even though its folder says done
     redo = _run(*args, "pipeline.association.lambda_geo=0.1,0.9")
     assert redo.returncode == 0
-    assert "1: done before" not in redo.stdout
+    assert "1: done before" not in (tmp_path / "1" / "physgraph.log").read_text()
     cfg = yaml.safe_load((tmp_path / "1" / ".hydra" / "config.yaml").read_text())
     prov = json.loads((tmp_path / "1" / "provenance.json").read_text())
     assert cfg["pipeline"]["association"]["lambda_geo"] == 0.9

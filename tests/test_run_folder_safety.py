@@ -32,7 +32,7 @@ BIN = Path(sys.executable).parent / "physgraph"
 
 
 def test_a_second_run_into_a_locked_folder_stops_and_leaves_its_status(tmp_path: Path,
-                                                                         capsys) -> None:
+                                                                         caplog) -> None:
     (tmp_path / "status.json").write_text(json.dumps({"state": "running"}))
     with run_lock(tmp_path):
         assert json.loads((tmp_path / LOCK_FILE).read_text())["pid"] == os.getpid()
@@ -40,7 +40,7 @@ def test_a_second_run_into_a_locked_folder_stops_and_leaves_its_status(tmp_path:
         with pytest.raises(SystemExit) as stop:
             run_recorded(tmp_path, False, lambda: "d", lambda d: pytest.fail("ran"), status)
         assert stop.value.code == 2
-        err = capsys.readouterr().err
+        err = caplog.text  # logged: the terminal (stderr) and the run log
         assert "another run" in err and str(tmp_path) in err and str(os.getpid()) in err
         assert read_status(tmp_path) == {"state": "running"}  # the other run's, untouched
     assert not (tmp_path / LOCK_FILE).exists()
@@ -80,7 +80,7 @@ def test_clear_outputs_deletes_only_what_the_last_run_listed(tmp_path: Path) -> 
 
 
 @pytest.mark.parametrize("exc", [KeyboardInterrupt(), Interrupted("SIGTERM")])
-def test_an_interrupt_is_recorded_with_one_line(tmp_path: Path, capsys, exc) -> None:
+def test_an_interrupt_is_recorded_with_one_line(tmp_path: Path, caplog, exc) -> None:
     def work(_digest: str) -> None:
         raise exc
 
@@ -90,8 +90,9 @@ def test_an_interrupt_is_recorded_with_one_line(tmp_path: Path, capsys, exc) -> 
     status = read_status(tmp_path)
     assert status is not None and status["state"] == "interrupted"
     assert status["config_digest"] == "abc"
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "interrupted" in err and "Traceback" not in err
+    err = [r for r in caplog.records if r.name == "physgraph"]
+    assert len(err) == 1 and err[0].exc_info is None  # one line, no traceback
+    assert "interrupted" in err[0].getMessage()
     assert not (tmp_path / LOCK_FILE).exists()
 
 

@@ -251,5 +251,6 @@ def test_shipped_config_resolves_its_interpolations(tmp_path: Path) -> None:
     from physgraph_plugins.learned.train_app import train_job
 
     cfg = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "train.yaml")
+    del cfg["defaults"]  # Hydra's defaults list (the run log's config), consumed when composing
     job = train_job(cfg, tmp_path)
     assert job.data.dir == "outputs/suites/train"

@@ -60,7 +60,7 @@ def test_without_ultralytics_the_constructor_says_how_to_install(tmp_path, monke
     msg = str(err.value)
     assert "pip install 'physgraph[yolo]'" in msg
     assert "torchvision" in msg and "operator torchvision::nms does not exist" in msg
-    assert "cannot be imported" in msg
+    assert "needs ultralytics, which is not installed" in msg
 
 
 def test_a_torchvision_built_for_another_torch_is_named(tmp_path, monkeypatch):
@@ -76,8 +76,9 @@ def test_a_torchvision_built_for_another_torch_is_named(tmp_path, monkeypatch):
 
     monkeypatch.delitem(sys.modules, "torchvision", raising=False)
     monkeypatch.setattr(sys, "meta_path", [MismatchedTorchvision(), *sys.meta_path])
-    with pytest.raises(ConfigError, match=r"torchvision does not load \(RuntimeError: operator "
-                                          r"torchvision::nms does not exist\).*physgraph\[yolo\]"):
+    with pytest.raises(ConfigError, match=r"importing torchvision failed \(RuntimeError: "
+                                          r"operator torchvision::nms does not exist\).*"
+                                          r"physgraph\[yolo\]"):
         _build(tmp_path, model_path=str(_empty_file(tmp_path / "w.pt")))
 
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import logging
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +28,7 @@ from ..metrics.pooled import pool_metrics
 from ..pipeline.params import KEYFRAME_SELECTIONS, MASS_MODELS, PipelineParams
 from ..pipeline.run import Components, build_scene_graph
 from ..point_sets import PointSets, graph_points, save_points
+from ..progress import progress_task
 from ..provenance import (
     config_digest,
     input_fingerprint,
@@ -59,6 +59,9 @@ class RunResult:
     outputs: list[Path]
     metrics: dict[str, Any] | None
     scenes: list[str] | None = None  # a dataset-level run: its scenes (graph left empty)
+
+
+STAGES = ("detector", "embedder", "map", "part_segmenter", "reasoner")
 
 
 def pipeline_params(cfg: DictConfig) -> PipelineParams:
@@ -106,14 +109,31 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
     seed_everything(params.seed)
     components, exporters = build_components(cfg, registry)
     run_info: dict[str, Any] = {}
-    graph = build_scene_graph(source, components, params, progress=bool(cfg.get("progress", True)),
-                              run_info=run_info)
+    log.info("scene %s: %d frames; %s", getattr(source, "root", None) or "(in memory)",
+             len(source), ", ".join(f"{kind}={cfg[kind].name}" for kind in STAGES))
+    show = bool(cfg.get("progress", True))
+    t0 = time.perf_counter()
+    graph = build_scene_graph(source, components, params, progress=show, run_info=run_info)
+    log.info("graph: %d objects, %d parts, %d joints, %d edges in %.1f s", len(graph.objects),
+             sum(len(o.parts) for o in graph.objects),
+             sum(1 for o in graph.objects for p in o.parts if p.joint is not None),
+             len(graph.edges), time.perf_counter() - t0)
     graph.provenance["config"] = redact(config)  # the graph is shared: no secrets in it
     outputs: list[Path] = []
-    for _, exporter in exporters:
-        outputs.extend(exporter.export(graph, out_dir))
-    points = graph_points(graph)
-    outputs.append(save_points(out_dir / "geometry.npz", points))
+    with progress_task("export", len(exporters) + 1, show) as task:
+        for name, exporter in exporters:
+            task.describe(f"export {name}")
+            t0 = time.perf_counter()
+            files = exporter.export(graph, out_dir)
+            outputs.extend(files)
+            log.info("exporter %s: %d files in %.1f s", name, len(files),
+                     time.perf_counter() - t0)
+            task.advance()
+        task.describe("export geometry.npz")
+        points = graph_points(graph)
+        outputs.append(save_points(out_dir / "geometry.npz", points))
+        task.advance()
+        task.describe("export")
     root = getattr(source, "root", None)
     record = {**{k: v for k, v in graph.provenance.items() if k != "config"}, **run_info}
     write_json(out_dir / "provenance.json",
@@ -123,10 +143,17 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
     gt = source.ground_truth()
     if gt is not None:  # plus gt/points.npz, geometry.npz, affordances where they exist
         scene_dir = Path(root) if root is not None else None
-        if scene_dir is not None and (scene_dir / "gt" / "affordances.json").is_file():
-            outputs.append(answer_gt_queries(graph, points, gt, scene_dir, out_dir))
-        metrics = evaluate_job(graph, gt, out_dir, scene_dir)
-        write_json(out_dir / "metrics.json", metrics)
+        queries = scene_dir is not None and (scene_dir / "gt" / "affordances.json").is_file()
+        with progress_task("scoring", 2 if queries else 1, show) as task:
+            if queries:
+                task.describe("scoring: task queries")
+                outputs.append(answer_gt_queries(graph, points, gt, scene_dir, out_dir))
+                task.advance()
+            task.describe("scoring: metrics")
+            metrics = evaluate_job(graph, gt, out_dir, scene_dir)
+            write_json(out_dir / "metrics.json", metrics)
+            task.advance()
+            task.describe("scoring")
     record_outputs(out_dir, [*outputs, out_dir / "provenance.json", out_dir / "metrics.json"])
     return RunResult(out_dir, graph, outputs, metrics)
 
@@ -163,7 +190,7 @@ def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,
             if is_done(scene_dir, digest):
                 log.info("scene %s: done before, kept", name)
             else:
-                print(f"[{i + 1}/{len(names)}] scene {name}")
+                log.info("[%d/%d] scene %s", i + 1, len(names), name)
                 started = mark_running(scene_dir, digest)
                 run_scene(cfg, source, scene_dir, registry, config, digest)
                 mark_done(scene_dir, digest, started)
@@ -172,7 +199,7 @@ def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,
         except Exception as exc:  # noqa: BLE001 - recorded; the other scenes go on
             mark_failed(scene_dir, digest, started, exc)
             failed[name] = f"{type(exc).__name__}: {exc}"
-            print(f"physgraph: scene {name} failed: {exc}", file=sys.stderr)
+            log.error("physgraph: scene %s failed: %s", name, exc)
             continue
         metrics_file = scene_dir / "metrics.json"
         if metrics_file.is_file():

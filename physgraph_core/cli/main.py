@@ -12,7 +12,7 @@ USAGE = """usage: physgraph [--version] {run,demo,plugins,make-scene,bench-data,
 
   run [OVERRIDES...] [-m]   compose conf/config.yaml with Hydra overrides and build a scene graph
   demo [--out DIR]          render the procedural demo scene and run the offline pipeline on it
-  plugins                   list every installed plugin: kind, name, package, description
+  plugins                   list every installed plugin: kind, name, package, readiness, description
   make-scene --seed N --out DIR   compose and render a benchmark scene with full ground truth
   bench-data --suite {ci,full,train,dev,heldout,scaling} --out DIR   write a benchmark suite
   eval RUN_DIR --gt SCENE_DIR     score a run against ground truth (metrics.json + tables)
@@ -37,19 +37,29 @@ MODULE_COMMANDS = {
 }
 
 
+HYDRA_COMMANDS = ("run", "demo", "train")
+COMMANDS = ["run", "demo", "plugins", *MODULE_COMMANDS]
+
+
 def cmd_plugins(argv: list[str]) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from ..registry import load_registry
+    from ..registry import load_registry, readiness
 
-    argparse.ArgumentParser(prog="physgraph plugins").parse_args(argv)
+    argparse.ArgumentParser(
+        prog="physgraph plugins",
+        description="Every installed plugin and whether it can run here: 'ready', or the "
+                    "packages (found without importing them) and model files it needs."
+    ).parse_args(argv)
     table = Table(title="PhysGraph plugins")
-    for col in ("kind", "name", "package", "description"):
-        table.add_column(col)
+    for col in ("kind", "name", "package", "readiness", "description"):
+        table.add_column(col, overflow="fold")
     for spec in load_registry().specs():
-        table.add_row(spec.kind, spec.name, spec.package, spec.description)
-    Console(width=160).print(table)
+        state = readiness(spec)
+        table.add_row(spec.kind, spec.name, spec.package,
+                      state if state == "ready" else f"[yellow]{state}[/]", spec.description)
+    Console(width=max(Console().width, 160)).print(table)
     return 0
 
 
@@ -82,6 +92,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f"physgraph {__version__}")
         return 0
     cmd, rest = argv[0], argv[1:]
+    from ..logs import quiet_foreign_output, setup_cli_logging, wants_verbose
+    from .completion import bash_script, completion_request, strip_subcommand
+
+    if cmd in HYDRA_COMMANDS:  # Hydra configures logging (conf/hydra/job_logging)
+        quiet_foreign_output(wants_verbose(rest))
+    else:
+        setup_cli_logging()
+    request = completion_request(rest) if cmd in ("run", "train") else None
+    if request is not None and request.startswith(("install=", "uninstall=")):
+        if request != "install=bash":
+            print("physgraph: shell completion is for bash (zsh: autoload bashcompinit; "
+                  "bashcompinit first): physgraph run -sc install=bash", file=sys.stderr)
+            return 2
+        print(bash_script(COMMANDS, ["run", "train"]))
+        return 0
+    if request is not None:  # query=...: Hydra answers for the overrides after the command
+        strip_subcommand(cmd)
     try:
         if cmd == "run":
             from .app import hydra_entry

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -10,6 +11,9 @@ from rich.table import Table
 
 if TYPE_CHECKING:
     from .app import RunResult
+
+log = logging.getLogger("physgraph")
+FILE_ONLY = {"file_only": True}  # the terminal shows the table instead (physgraph_core.logs)
 
 
 def _pct(value: Any) -> str:
@@ -34,7 +38,11 @@ def headline(m: dict[str, Any]) -> str:
 
 
 def print_summary(result: "RunResult", console: Console | None = None) -> None:
+    """The table on the terminal; its headline and output folder in the run log."""
     console = console or Console()
+    if result.metrics:
+        log.info(headline(result.metrics), extra=FILE_ONLY)
+    log.info("outputs in %s", result.out_dir, extra=FILE_ONLY)
     if result.scenes is not None:  # a dataset-level run
         if result.metrics:
             console.print(f"{result.metrics['n_scenes']} scenes, pooled "

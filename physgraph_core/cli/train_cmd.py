@@ -17,21 +17,16 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from ..errors import ConfigError
-
-INSTALL_HINT = "pip install 'physgraph[learned]'"
+from ..optional import require
 
 
 def _job() -> Any:
     """The training job's module, or a ``ConfigError`` naming what to install."""
-    try:
-        import efficientnet_lite_pytorch  # noqa: F401 - PerceptionNet imports it late
-        import onnxruntime  # noqa: F401 - the export is checked in it
+    # PerceptionNet imports EfficientNet late and the export is checked in onnxruntime
+    for module in ("torch", "efficientnet_lite_pytorch", "onnxruntime"):
+        require(module, "physgraph train", extra="learned")
+    from physgraph_plugins.learned import train_app
 
-        from physgraph_plugins.learned import train_app
-    except ImportError as exc:
-        raise ConfigError(f"physgraph train needs torch and the EfficientNet-Lite0 packages "
-                          f"({exc.name or exc}): {INSTALL_HINT}") from None
     return train_app
 
 

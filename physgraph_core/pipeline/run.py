@@ -15,10 +15,10 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..errors import InputError
 from ..interfaces import DataSource, Detector, Embedder, MapBackend, PartSegmenter, Reasoner
+from ..progress import progress_task
 from ..types import Frame, SceneGraph
 from .params import PipelineParams
 from .perception import Perception
@@ -40,12 +40,6 @@ class Components:
         """Whether a backend reads the frames' ground-truth id images (oracles do)."""
         return any(getattr(c, "needs_ground_truth", False)
                    for c in (self.detector, self.part_segmenter))
-
-
-def _progress(enabled: bool) -> Progress:
-    return Progress(TextColumn("{task.description}"), BarColumn(),
-                    TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
-                    disable=not enabled, transient=False)
 
 
 class SceneGraphBuilder:
@@ -100,12 +94,11 @@ class SceneGraphBuilder:
         t0 = time.perf_counter()
         objects = []
         fallbacks: list[dict[str, object]] = []
-        with _progress(progress) as bar:
-            task = bar.add_task("physical reasoning", total=len(tracked))
+        with progress_task("physical reasoning", len(tracked), progress) as task:
             for obj in tracked:
                 objects.append(reason_object(obj, self._frame, c.part_segmenter, c.reasoner,
                                              self.up, params.mass, fallbacks))
-                bar.advance(task)
+                task.advance()
         self.timings["reasoning_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         edges = object_edges(objects, c.reasoner, self.up)
@@ -136,11 +129,10 @@ def build_scene_graph(source: DataSource, components: Components,
     if hasattr(source, "load_gt_ids"):  # skip decoding id images nobody reads
         source.load_gt_ids = components.need_ground_truth_ids()
     builder = SceneGraphBuilder(components, params, up, frame_lookup=source.frame)
-    with _progress(progress) as bar:
-        task = bar.add_task("perception", total=len(source))
+    with progress_task("perception", len(source), progress) as task:
         for frame in source:
             builder.add_frame(frame)
-            bar.advance(task)
+            task.advance()
     graph = builder.finish(progress)
     if run_info is not None:
         run_info.update(builder.run_info)

@@ -18,6 +18,7 @@ from typing import Any
 
 from ..atomic import write_json
 from ..errors import ConfigError, InputError
+from ..progress import progress_task
 from .compose import AssetEntry, ComposeOptions, RandomizeOptions, compose_scene
 from .materials import data_dir
 from .sensor import SensorModel
@@ -331,6 +332,24 @@ def check_suite_folder(out: Path, force: bool = False) -> None:
                          "choose another --out, or pass --force", path=out)
 
 
+def write_suite_scene(name: str, recipe: SceneRecipe, folder: Path, progress: bool = True,
+                      force: bool = False) -> dict[str, Any]:
+    """One scene of suite ``name`` into ``folder`` (kept when written by the same recipe),
+    its file assets required for the role suites; returns the recipe as written."""
+    if name in ROLE_SUITES:
+        missing = [a for a in recipe.assets if not resolve_asset(a).is_file()]
+        if missing:
+            raise InputError(f"suite {name!r} needs every one of its assets; missing "
+                             f"{missing} (point PHYSGRAPH_DATA at the shared data "
+                             "folder)", path=data_dir())
+    recipe = _available(recipe)
+    entries, full = recipe_entries(recipe)
+    done = folder / "gt" / "recipe.json"
+    if not (done.is_file() and json.loads(done.read_text()) == full.to_json()):
+        write_recipe(full, entries, folder, progress=progress, force=force)
+    return full.to_json()
+
+
 def write_suite(name: str, out: Path, progress: bool = True, count: int | None = None,
                 force: bool = False) -> dict[str, Any]:
     """Write (or resume) suite ``name`` under ``out``; returns the manifest. A folder that
@@ -339,22 +358,11 @@ def write_suite(name: str, out: Path, progress: bool = True, count: int | None =
     check_suite_folder(out, force)
     out.mkdir(parents=True, exist_ok=True)
     scenes = []
-    for recipe in suite_recipes(name, count):
-        if name in ROLE_SUITES:
-            missing = [a for a in recipe.assets if not resolve_asset(a).is_file()]
-            if missing:
-                raise InputError(f"suite {name!r} needs every one of its assets; missing "
-                                 f"{missing} (point PHYSGRAPH_DATA at the shared data "
-                                 "folder)", path=data_dir())
-        recipe = _available(recipe)
-        entries, full = recipe_entries(recipe)
-        folder = out / recipe.name
-        done = folder / "gt" / "recipe.json"
-        if not (done.is_file() and json.loads(done.read_text()) == full.to_json()):
-            if progress:
-                print(f"[{name}] {recipe.name}: seed {recipe.seed}, {recipe.frames} frames")
-            write_recipe(full, entries, folder, progress=progress, force=force)
-        scenes.append(full.to_json())
+    recipes = suite_recipes(name, count)
+    with progress_task(f"suite {name}", len(recipes), progress) as task:
+        for recipe in recipes:
+            scenes.append(write_suite_scene(name, recipe, out / recipe.name, progress, force))
+            task.advance()
     manifest = {"suite": name, "generator_version": GENERATOR_VERSION,
                 "data_dir_present": data_dir().is_dir(), "scenes": scenes}
     if name in ("train", "dev", "heldout"):  # the role travels with the data
@@ -365,4 +373,4 @@ def write_suite(name: str, out: Path, progress: bool = True, count: int | None =
 
 __all__ = ["FILE_ASSETS", "HELDOUT_ASSETS", "SUITES", "SUITE_ROLES", "TEXTURE_SETS",
            "TRAIN_ASSETS", "SceneRecipe", "suite_recipes", "texture_set", "write_recipe",
-           "write_suite"]
+           "write_suite", "write_suite_scene"]

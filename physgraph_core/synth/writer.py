@@ -208,19 +208,10 @@ def _write_json(path: Path, obj: dict[str, Any]) -> None:
 
 
 def _render_all(root: Path, spec: SceneSpec, progress: bool, visible: VisiblePoints) -> None:
-    """Write every frame, with a rich progress bar when asked."""
-    poses = spec.poses
-    if not progress:
-        for i, pose in enumerate(poses):
-            _write_frame(root, i, spec, pose, visible)
-        return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
-        TimeRemainingColumn
+    """Write every frame, with a progress line when asked."""
+    from ..progress import progress_task
 
-    columns = (TextColumn("rendering synthetic scene"), BarColumn(), MofNCompleteColumn(),
-               TimeRemainingColumn())
-    with Progress(*columns, transient=True) as bar:
-        task = bar.add_task("render", total=len(poses))
-        for i, pose in enumerate(poses):
+    with progress_task("rendering frames", len(spec.poses), progress) as task:
+        for i, pose in enumerate(spec.poses):
             _write_frame(root, i, spec, pose, visible)
-            bar.advance(task)
+            task.advance()

@@ -47,6 +47,12 @@ class OnnxDetectorConfig(PluginConfig):
     agnostic_nms: bool = False  # suppress overlapping boxes across classes too
     sam_encoder_path: str = ""  # SAM / MobileSAM image encoder ONNX; "" = box masks
     sam_decoder_path: str = ""  # SAM / MobileSAM mask decoder ONNX
+
+    def model_files(self) -> dict[str, str]:
+        sam = ({"sam_encoder_path": self.sam_encoder_path,
+                "sam_decoder_path": self.sam_decoder_path}
+               if self.sam_encoder_path or self.sam_decoder_path else {})
+        return {"model_path": self.model_path, **sam}
     providers: list[str] = field(default_factory=lambda: ["CPUExecutionProvider"])
     threads: int = 0  # onnxruntime intra-op threads; 0 = its default
 
@@ -262,6 +268,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="onnx",
         factory=OnnxDetector,
         config=OnnxDetectorConfig,
+        requires=("onnxruntime",),
         description="YOLO-World/YOLOv8 ONNX boxes -> SAM/MobileSAM ONNX masks "
                     "(box masks on valid depth without SAM)",
     )

@@ -32,18 +32,18 @@ import numpy as np
 
 from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import Detector, PluginConfig
+from physgraph_core.optional import require
 from physgraph_core.types import Detection, Frame
 
 from .onnx_detector import pixel_box, rgb_uint8
 
 SAM_BACKENDS = ("ultralytics", "onnx", "box")
-INSTALL_HINT = (
-    "pip install 'physgraph[yolo]' (ultralytics; it needs torchvision, and torchvision's "
-    "compiled operators must be built for exactly the installed torch: PyPI's torchvision "
-    "wheels are CUDA builds that do not load beside a CPU-only torch such as 2.13.0+cpu "
+TORCHVISION_NOTE = (
+    "ultralytics needs torchvision, and torchvision's compiled operators must be built for "
+    "exactly the installed torch: PyPI's torchvision wheels are CUDA builds that do not load beside a CPU-only torch such as 2.13.0+cpu "
     "('operator torchvision::nms does not exist'); install torch and torchvision as a "
     "matching pair, e.g. both from PyPI (CUDA builds, which also run on the CPU) or both "
-    "from the PyTorch CPU index; see docs/backends-yolo-world.md)"
+    "from the PyTorch CPU index; see docs/backends-yolo-world.md"
 )
 
 
@@ -66,24 +66,18 @@ class YoloWorldDetectorConfig(PluginConfig):
     threads: int = 0  # onnx: onnxruntime intra-op threads; 0 = its default
     clip_to_box: bool = True  # keep only the SAM mask pixels inside the prompt box
 
+    def model_files(self) -> dict[str, str]:
+        sam = {"ultralytics": {"sam_path": self.sam_path},
+               "onnx": {"sam_encoder_path": self.sam_encoder_path,
+                        "sam_decoder_path": self.sam_decoder_path}}.get(self.sam_backend, {})
+        return {"model_path": self.model_path, **sam}
+
 
 def _import_ultralytics() -> Any:
     """The ultralytics package, or a ConfigError that says how to get a working one."""
-    try:
-        import ultralytics
-    except ImportError as exc:
-        raise ConfigError(f"detector yolo_world needs ultralytics, which cannot be imported "
-                          f"({exc}): {INSTALL_HINT}") from None
-    except Exception as exc:  # noqa: BLE001 - broken installs raise anything
-        raise ConfigError(f"detector yolo_world: importing ultralytics failed "
-                          f"({type(exc).__name__}: {exc}): {INSTALL_HINT}") from None
+    ultralytics = require("ultralytics", "detector 'yolo_world'", note=TORCHVISION_NOTE)
     # ultralytics imports torchvision only when it first predicts (for NMS): check it now
-    try:
-        importlib.import_module("torchvision")
-    except Exception as exc:  # noqa: BLE001 - a torch/torchvision mismatch is a RuntimeError
-        raise ConfigError(f"detector yolo_world: ultralytics is installed but torchvision "
-                          f"does not load ({type(exc).__name__}: {exc}): {INSTALL_HINT}") \
-            from None
+    require("torchvision", "detector 'yolo_world'", note=TORCHVISION_NOTE)
     return ultralytics
 
 
@@ -341,6 +335,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="yolo_world",
         factory=YoloWorldDetector,
         config=YoloWorldDetectorConfig,
+        requires=("torch", "ultralytics", "torchvision"),
         description="YOLO-World boxes (ultralytics) -> SAM/MobileSAM masks (ultralytics, "
                     "ONNX) or box masks on valid depth; needs physgraph[yolo]",
     )

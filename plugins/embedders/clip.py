@@ -26,6 +26,7 @@ import numpy as np
 
 from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import Embedder, PluginConfig
+from physgraph_core.optional import require
 from physgraph_core.pipeline.features import l2_normalize
 from physgraph_core.types import Detection, Frame
 
@@ -49,6 +50,11 @@ class ClipConfig(PluginConfig):
     batch_size: int = 32
     device: str = "cpu"
     threads: int = 0  # torch CPU threads (0 = torch's default)
+
+    def model_files(self) -> dict[str, str]:
+        if self.backend == "open_clip":
+            return {"checkpoint_path": self.checkpoint_path}
+        return {"model_path": self.model_path}
 
 
 def square_crop(rgb: np.ndarray, mask: np.ndarray, margin: float, min_side: int,
@@ -80,8 +86,7 @@ class ClipEmbedder(Embedder):
             raise ConfigError(f"embedder.backend must be one of {BACKENDS}, got {cfg.backend!r}")
         if cfg.crop_margin < 0 or cfg.min_crop < 1 or cfg.batch_size < 1:
             raise ConfigError("embedder: crop_margin must be >= 0, min_crop and batch_size >= 1")
-        import torch
-
+        torch = require("torch", "embedder 'clip'", extra="clip")
         self.cfg = cfg
         self._torch = torch
         self.device = torch_device(cfg.device, cfg.threads, "embedder")
@@ -96,6 +101,7 @@ class ClipEmbedder(Embedder):
 
     # -- loading -------------------------------------------------------------------------
     def _load_transformers(self) -> None:
+        require("transformers", "embedder 'clip' (backend transformers)", extra="clip")
         from transformers import AutoTokenizer, CLIPModel
 
         folder = hf_model_dir(self.cfg.model_path, "embedder.model_path", "CLIP")
@@ -106,13 +112,9 @@ class ClipEmbedder(Embedder):
         self._dim = int(self._model.config.projection_dim)
 
     def _load_open_clip(self) -> None:
-        try:
-            import open_clip
-        except ImportError as exc:
-            raise ConfigError(
-                "embedder.backend is 'open_clip' but open_clip cannot be imported "
-                f"({exc}); install open_clip_torch (and torchvision), or use "
-                "embedder.backend=transformers with a Hugging Face CLIP folder") from None
+        open_clip = require("open_clip", "embedder 'clip' (backend open_clip)",
+                            note="or embedder.backend=transformers with a Hugging Face "
+                                 "CLIP folder")
         key = "embedder.checkpoint_path"
         if not self.cfg.checkpoint_path:
             raise ConfigError(f"{key} is not set: give the local open_clip weights file for "
@@ -204,5 +206,6 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="clip",
         factory=ClipEmbedder,
         config=ClipConfig,
+        requires=("torch", "transformers"),
         description="CLIP features of masked square crops (open_clip or HF checkpoint)",
     )

@@ -24,6 +24,7 @@ import numpy as np
 
 from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import Embedder, PluginConfig
+from physgraph_core.optional import require
 from physgraph_core.pipeline.features import l2_normalize
 from physgraph_core.types import Detection, Frame
 
@@ -148,12 +149,16 @@ class DinoConfig(PluginConfig):
     device: str = "cpu"
     threads: int = 0  # torch CPU threads (0 = torch's default)
 
+    def model_files(self) -> dict[str, str]:
+        return {"model_path": self.model_path}
+
 
 class DinoEmbedder(Embedder):
     """Masked Average Pooling of L2-normalised DINOv2/DINOv3 patch features."""
 
     def __init__(self, cfg: DinoConfig) -> None:
-        import torch
+        torch = require("torch", "embedder 'dino'", extra="dino")
+        require("transformers", "embedder 'dino'", extra="dino")
         from transformers import AutoConfig, AutoModel
 
         folder = hf_model_dir(cfg.model_path, "embedder.model_path", "DINOv2/DINOv3")
@@ -204,5 +209,6 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="dino",
         factory=DinoEmbedder,
         config=DinoConfig,
+        requires=("torch", "transformers"),
         description="DINOv2/DINOv3 patch features, masked average pooling (HF checkpoint)",
     )

@@ -53,6 +53,9 @@ class OnnxEmbedderConfig(PluginConfig):
     providers: list[str] = field(default_factory=lambda: ["CPUExecutionProvider"])
     threads: int = 0  # onnxruntime intra-op threads; 0 = its default
 
+    def model_files(self) -> dict[str, str]:
+        return {"model_path": self.model_path}
+
 
 class OnnxEmbedder(Embedder):
     """An ONNX visual encoder, pooled over masks (dense) or run on box crops (crop)."""
@@ -239,6 +242,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="onnx",
         factory=OnnxEmbedder,
         config=OnnxEmbedderConfig,
+        requires=("onnxruntime",),
         description="CLIP/DINO-style ONNX image encoder: dense map + masked average pooling, "
                     "or one vector per box crop",
     )

@@ -24,7 +24,7 @@ from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import Detector, PluginConfig
 from physgraph_core.types import Detection, Frame
 
-from .runtime import best_class, get_runtime
+from .runtime import best_class, get_runtime, resolve_model_path
 
 __all__ = ["LearnedConfig", "LearnedDetector", "LearnedDetectorConfig", "register"]
 
@@ -37,6 +37,9 @@ class LearnedConfig(PluginConfig):
 
     model: str = ""  # PerceptionNet ONNX export; "" = plugins/learned/models/perception.onnx
     threads: int = 0  # onnxruntime intra-op threads; 0 = its default (first backend sets it)
+
+    def model_files(self) -> dict[str, str]:
+        return {"model": str(resolve_model_path(self.model))}
 
 
 @dataclass
@@ -123,6 +126,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="learned",
         factory=LearnedDetector,
         config=LearnedDetectorConfig,
+        requires=("onnxruntime",),
         description="PerceptionNet ONNX (EfficientNet-Lite0 RGB-D): instances from foreground "
                     "+ centre offsets, knowledge-base category per mask",
     )

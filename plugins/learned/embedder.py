@@ -60,6 +60,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="learned",
         factory=LearnedEmbedder,
         config=LearnedEmbedderConfig,
+        requires=("onnxruntime",),
         description="Masked average pooling of PerceptionNet's stride-16 backbone features "
                     "(shares the detector's forward pass)",
     )

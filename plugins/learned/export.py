@@ -24,6 +24,7 @@ import torch
 
 from physgraph_core.atomic import publish, write_json
 from physgraph_core.errors import ConfigError
+from physgraph_core.optional import require
 
 from ..onnx_session import open_session
 from .model import OUTPUTS, PerceptionNet
@@ -33,7 +34,6 @@ __all__ = ["INPUTS", "export_onnx", "load_session", "read_model_card", "sha256",
 
 INPUTS = ("rgb", "depth")
 CARD_FORMAT = "physgraph-learned-model/1"
-INSTALL_HINT = "pip install 'physgraph[learned]'"
 
 
 def _sample_inputs(size: tuple[int, int], seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -183,9 +183,6 @@ def load_session(path: str | Path, *, threads: int = 1, providers: Sequence[str]
     Missing onnxruntime names ``pip install 'physgraph[learned]'``; a missing file names
     the file (``key`` is the config key that holds the path).
     """
-    try:
-        import onnxruntime  # noqa: F401
-    except ImportError as exc:
-        raise ConfigError(f"the learned backends need onnxruntime: {INSTALL_HINT}") from exc
+    require("onnxruntime", "the learned backends", extra="learned")
     return open_session(str(path), key, "learned perception", providers=list(providers),
                         threads=threads, prefix=key.rsplit(".", 1)[0])

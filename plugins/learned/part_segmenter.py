@@ -167,6 +167,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="learned",
         factory=LearnedPartSegmenter,
         config=LearnedPartConfig,
+        requires=("onnxruntime",),
         description="PerceptionNet part and motion classes per pixel, regions cut at depth "
                     "gaps and creases (not colour); each part's class distributions",
     )

@@ -41,7 +41,7 @@ from physgraph_core.types import PartAnswer, PartView, ReasoningView, ViewAnswer
 
 from ..reasoners.rules import (UNINFORMATIVE_LABELS, RulesReasoner, RulesReasonerConfig, _door,
                                _edge_along, _front_normal, _hinge)
-from .runtime import FrameOutputs, best_class, get_runtime
+from .runtime import FrameOutputs, best_class, get_runtime, resolve_model_path
 
 __all__ = ["LearnedRulesConfig", "LearnedRulesReasoner", "PartEvidence", "ViewEvidence",
            "motion_answer", "register"]
@@ -74,6 +74,9 @@ class LearnedRulesConfig(RulesReasonerConfig):
     name: str = "learned_rules"
     model: str = ""  # PerceptionNet ONNX export; "" = plugins/learned/models/perception.onnx
     threads: int = 0  # onnxruntime intra-op threads; 0 = its default (first backend sets it)
+
+    def model_files(self) -> dict[str, str]:
+        return {"model": str(resolve_model_path(self.model))}
     category_threshold: float = 0.5  # the model's category is used at/above this probability
     part_threshold: float = 0.5  # ... a part's class
     motion_threshold: float = 0.6  # ... a part's motion class (a wrong axis costs 90 deg)
@@ -308,6 +311,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="learned_rules",
         factory=LearnedRulesReasoner,
         config=LearnedRulesConfig,
+        requires=("onnxruntime",),
         description="Rules reasoner taking PerceptionNet's category, part class and motion "
                     "class where confident; rules' geometry turns motion into joints, KB "
                     "materials",

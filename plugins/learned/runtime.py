@@ -38,19 +38,19 @@ import cv2
 import numpy as np
 
 from physgraph_core.errors import ConfigError
+from physgraph_core.optional import require
 from physgraph_core.types import Frame
 
 from .inputs import resize_nearest, resize_rgb
 from .pooling import cell_index, cell_mean, masked_average_pool
 
 __all__ = [
-    "DEFAULT_MODEL", "INSTALL_HINT", "FrameOutputs", "LearnedRuntime", "best_class",
+    "DEFAULT_MODEL", "FrameOutputs", "LearnedRuntime", "best_class",
     "clear_runtimes", "default_model_path", "get_runtime", "resolve_model_path",
     "require_onnxruntime",
 ]
 
 DEFAULT_MODEL = "models/perception.onnx"  # inside the package (physgraph_plugins.learned)
-INSTALL_HINT = "pip install 'physgraph[learned]'"
 OUTPUT_NAMES = ("foreground", "boundary", "offset", "part", "motion", "category", "features")
 _SOFTMAX = ("part", "motion", "category")
 _SIGMOID = ("foreground", "boundary")
@@ -67,11 +67,8 @@ def resolve_model_path(model: str) -> Path:
 
 
 def require_onnxruntime() -> None:
-    """Raise a one-line ``ConfigError`` naming the install command if onnxruntime is absent."""
-    try:
-        import onnxruntime  # noqa: F401
-    except ImportError as exc:
-        raise ConfigError(f"the learned backends need onnxruntime: {INSTALL_HINT}") from exc
+    """Raise a one-line error naming the install command if onnxruntime is absent."""
+    require("onnxruntime", "the learned backends", extra="learned")
 
 
 def _group_instances() -> Callable[..., np.ndarray]:

@@ -33,6 +33,7 @@ from torch.utils.data import Dataset
 
 from physgraph_core.atomic import write_bytes
 from physgraph_core.errors import ConfigError
+from physgraph_core.progress import progress_task
 
 from .inputs import resize_nearest, resize_rgb
 from .model import PerceptionNet, class_names, pretrained_weights_path
@@ -429,16 +430,7 @@ def train(cfg: TrainConfig, dataset: TargetDataset | FrameSource | Sequence[Call
     perms: dict[int, np.ndarray] = {}
     start = time.perf_counter()
     done_here = 0
-    bar = None
-    if progress:
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                                   TimeElapsedColumn, TimeRemainingColumn)
-        bar = Progress(TextColumn("train"), BarColumn(), MofNCompleteColumn(),
-                       TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn(),
-                       TimeRemainingColumn())
-        task = bar.add_task("train", total=cfg.steps, completed=step, loss="-")
-        bar.start()
-    try:
+    with progress_task("train", cfg.steps, progress, completed=step) as bar:
         while step < cfg.steps:
             if stop_after is not None and done_here >= stop_after:
                 break
@@ -461,13 +453,10 @@ def train(cfg: TrainConfig, dataset: TargetDataset | FrameSource | Sequence[Call
             terms.append({k: float(v.detach()) for k, v in loss.items() if k != "total"})
             step += 1
             done_here += 1
-            if bar is not None:
-                bar.update(task, completed=step, loss=f"{losses[-1]:.3f}")
+            bar.advance()
+            bar.describe(f"train (loss {losses[-1]:.3f})")
             if cfg.checkpoint_every > 0 and step % cfg.checkpoint_every == 0:
                 _save_checkpoint(ckpt, model, opt, step, losses, terms, cfg)
-    finally:
-        if bar is not None:
-            bar.stop()
     if done_here and cfg.checkpoint_every > 0 and step % cfg.checkpoint_every != 0:
         _save_checkpoint(ckpt, model, opt, step, losses, terms, cfg)  # the last steps too
     model.eval()

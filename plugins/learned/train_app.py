@@ -193,34 +193,22 @@ def prepare_scenes(suite: str, recipes: list[Any], root: Path, *, generate: bool
     """The scene folders of ``recipes`` under ``root``: written where missing or made from
     another recipe (as ``write_suite`` does, and with its asset check), or, without
     ``generate``, only checked to exist (``InputError`` naming the missing folder)."""
-    from physgraph_core.synth.suites import (ROLE_SUITES, recipe_entries, resolve_asset,
-                                             write_recipe)
+    from physgraph_core.progress import progress_task
+    from physgraph_core.synth.suites import write_suite_scene
 
     dirs = []
-    for recipe in recipes:
-        folder = root / recipe.name
-        dirs.append(folder)
-        if not generate:
-            if not (folder / "scene.json").is_file():
-                raise InputError(f"scene {recipe.name} of suite {suite!r} is missing (set "
-                                 f"{key}.generate=true, or point {key}.dir at the suite)",
-                                 path=folder)
-            continue
-        missing = [a for a in recipe.assets if not resolve_asset(a).is_file()]
-        if missing and suite in ROLE_SUITES:
-            from physgraph_core.synth.materials import data_dir
-
-            raise InputError(f"suite {suite!r} needs every one of its assets; missing "
-                             f"{missing} (point PHYSGRAPH_DATA at the shared data folder)",
-                             path=data_dir())
-        recipe = replace(recipe, assets=tuple(a for a in recipe.assets if a not in missing))
-        entries, full = recipe_entries(recipe)
-        done = folder / "gt" / "recipe.json"
-        if not (done.is_file() and json.loads(done.read_text()) == full.to_json()):
-            if progress:
-                print(f"[{suite}] {recipe.name}: seed {recipe.seed}, {recipe.frames} frames "
-                      f"{recipe.width}x{recipe.height}", flush=True)
-            write_recipe(full, entries, folder, progress=progress)
+    with progress_task(f"scenes of {suite}", len(recipes), progress and generate) as task:
+        for recipe in recipes:
+            folder = root / recipe.name
+            dirs.append(folder)
+            if not generate:
+                if not (folder / "scene.json").is_file():
+                    raise InputError(f"scene {recipe.name} of suite {suite!r} is missing (set "
+                                     f"{key}.generate=true, or point {key}.dir at the suite)",
+                                     path=folder)
+                continue
+            write_suite_scene(suite, recipe, folder, progress)
+            task.advance()
     return dirs
 
 

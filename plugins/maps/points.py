@@ -19,7 +19,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 from scipy.spatial import cKDTree
 
 from physgraph_core.errors import ConfigError
@@ -77,6 +76,8 @@ class PointMap(MapBackend):
 
     def _downsample(self, pts: np.ndarray, colors: np.ndarray, opac: np.ndarray,
                     feats: np.ndarray) -> Gaussians:
+        import open3d as o3d  # here, not at the top: building the registry stays light
+
         voxel = self.cfg.voxel_size
         while True:
             pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))

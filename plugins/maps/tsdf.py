@@ -34,10 +34,9 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import open3d as o3d
-import open3d.core as o3c
 from scipy.spatial import cKDTree
 
 from physgraph_core.errors import ConfigError
@@ -48,7 +47,10 @@ from physgraph_core.types import Detection, Frame, Gaussians, Intrinsics
 from .gaussian_ops import compact, empty_gaussians
 from .splatting import splat
 
-_CPU = o3c.Device("CPU:0")
+if TYPE_CHECKING:
+    import open3d as o3d
+    import open3d.core as o3c
+
 _ATTRS = ("tsdf", "weight", "color")
 
 
@@ -83,6 +85,7 @@ class TSDFMap(MapBackend):
         for ok, message in checks:
             if not ok:
                 raise ConfigError(message)
+        _load_open3d()
         self.cfg = cfg
         self._volumes: dict[int, tuple[weakref.ref, o3d.t.geometry.VoxelBlockGrid]] = {}
 
@@ -148,7 +151,7 @@ class TSDFMap(MapBackend):
     def _new_grid(self, blocks: int = 1000) -> o3d.t.geometry.VoxelBlockGrid:
         return o3d.t.geometry.VoxelBlockGrid(
             _ATTRS, (o3c.float32, o3c.float32, o3c.float32), ((1), (1), (3)),
-            self.cfg.voxel_size, self.cfg.block_resolution, blocks, _CPU)
+            self.cfg.voxel_size, self.cfg.block_resolution, blocks, o3c.Device("CPU:0"))
 
     def _integrate(self, vbg: o3d.t.geometry.VoxelBlockGrid, frame: Frame,
                    depth: np.ndarray) -> None:
@@ -251,6 +254,14 @@ def _active_blocks(vbg: o3d.t.geometry.VoxelBlockGrid) -> tuple[np.ndarray, np.n
     hm = vbg.hashmap()
     buf = hm.active_buf_indices().to(o3c.int64).numpy()
     return np.ascontiguousarray(hm.key_tensor().numpy()[buf]), buf
+
+
+def _load_open3d() -> None:
+    """Bind ``o3d``/``o3c`` on first use: open3d takes a second to import, and building the
+    registry (``physgraph plugins``, every run) must not pay it for a backend it may not use."""
+    global o3d, o3c
+    import open3d as o3d
+    import open3d.core as o3c
 
 
 def register(registry) -> None:  # type: ignore[no-untyped-def]

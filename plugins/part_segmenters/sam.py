@@ -46,6 +46,9 @@ class SamPartConfig(PluginConfig):
     name: str = "sam"
     encoder_path: str = ""  # SAM / MobileSAM image encoder ONNX
     decoder_path: str = ""  # SAM / MobileSAM mask decoder ONNX (segment_anything signature)
+
+    def model_files(self) -> dict[str, str]:
+        return {"encoder_path": self.encoder_path, "decoder_path": self.decoder_path}
     points_per_side: int = 16  # grid of point prompts over the object's crop
     points_per_batch: int = 64  # prompts per decoder call (where the export allows > 1)
     pred_iou_thresh: float = 0.88  # keep masks whose predicted IoU is above this
@@ -206,6 +209,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="sam",
         factory=SamPartSegmenter,
         config=SamPartConfig,
+        requires=("onnxruntime",),
         description="SAM / MobileSAM automatic masks (point grid) inside the object, via "
                     "ONNX Runtime (needs the encoder and decoder ONNX files)",
     )

@@ -38,6 +38,7 @@ from typing import Any, Callable, Optional
 
 from physgraph_core.errors import ConfigError, PhysGraphError
 from physgraph_core.interfaces import PluginConfig, Reasoner
+from physgraph_core.optional import require
 from physgraph_core.types import Material, ReasoningView, RelationQuery, ViewAnswer
 
 from .rules import RulesReasoner, RulesReasonerConfig
@@ -56,7 +57,6 @@ from .vlm_prompt import relation_messages, view_messages
 
 log = logging.getLogger(__name__)
 
-INSTALL_HINT = "pip install 'physgraph[vlm]' (or pip install litellm)"
 RESPONSE_FORMATS = ("auto", "json_schema", "json_object", "none")
 IMAGE_FORMATS = ("png", "jpeg")
 FALLBACKS = ("rules", "error")
@@ -94,14 +94,7 @@ def import_litellm(local_cost_map: bool = True) -> Any:
     """The litellm package, or a ConfigError that says how to get it."""
     if local_cost_map:
         os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-    try:
-        import litellm
-    except ImportError as exc:
-        raise ConfigError(f"reasoner litellm needs the litellm package, which cannot be "
-                          f"imported ({exc}): {INSTALL_HINT}") from None
-    except Exception as exc:  # noqa: BLE001 - broken installs raise anything
-        raise ConfigError(f"reasoner litellm: importing litellm failed "
-                          f"({type(exc).__name__}: {exc}): {INSTALL_HINT}") from None
+    litellm = require("litellm", "reasoner 'litellm'")
     litellm.suppress_debug_info = True  # no "Give Feedback / Get Help" banners on errors
     return litellm
 
@@ -423,6 +416,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         name="litellm",
         factory=LiteLLMReasoner,
         config=LiteLLMReasonerConfig,
+        requires=("litellm",),
         description="A vision-language model via litellm (default gpt-5), validated, cached; "
                     "rules fallback",
     )
