@@ -53,7 +53,6 @@ reason it reports (plastic near heat, metal in a microwave, fragile things throw
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field

@@ -29,7 +29,7 @@ _ORT_TYPES: dict[str, type] = {
 
 
 def _onnxruntime() -> Any:
-    return require("onnxruntime", "the ONNX backends",
+    return require("onnxruntime", "an ONNX backend",
                    note="or onnxruntime-gpu for CUDAExecutionProvider")
 
 

@@ -146,3 +146,33 @@ def test_lexical_text_embedder_ranks_by_shared_words_and_spellings() -> None:
     assert sims.argmax(axis=1).tolist() == [1, 3, 2]
     assert e.similarity("drawer", "drawer") == 1.0
     assert e.embed_texts(["the of"]).shape == (1, e.dim)  # stop words only: a zero row
+
+
+# --- progress ----------------------------------------------------------------------------------
+
+
+def test_nested_progress_shares_one_live_bar_and_removes_finished_lines() -> None:
+    from physgraph_core import progress
+
+    with progress.progress_task("outer", 2) as outer:
+        bar = progress._LIVE[-1]
+        with progress.progress_task("inner", 3) as inner:
+            assert progress._LIVE == [bar] and len(bar.tasks) == 2  # one display, two lines
+            inner.advance(3)
+        assert [t.description for t in bar.tasks] == ["outer"]  # the nested line is gone
+        outer.advance()
+        outer.describe("outer: half")
+        assert bar.tasks[0].completed == 1 and bar.tasks[0].description == "outer: half"
+    assert progress._LIVE == []
+    with progress.progress_task("off", 5, enabled=False) as off:
+        off.advance()  # a no-op, and no live display
+        assert progress._LIVE == []
+
+
+def test_a_run_shows_progress_for_export_and_scoring(small_scene: Path, tmp_path: Path) -> None:
+    res = subprocess.run([str(Path(sys.executable).parent / "physgraph"), "run",
+                          f"dataset.path={small_scene}", f"hydra.run.dir={tmp_path / 'r'}",
+                          "exporter=[json,urdf]"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    bars = {line.split(" ━")[0] for line in res.stdout.splitlines() if "━" in line}
+    assert {"perception", "physical reasoning", "export", "scoring"} <= bars, bars

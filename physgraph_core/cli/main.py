@@ -22,6 +22,8 @@ USAGE = """usage: physgraph [--version] {run,demo,plugins,make-scene,bench-data,
   report SWEEP_DIR [--out DIR]   one table (Markdown + CSV) and plots over a sweep's runs
   train [OVERRIDES...] [-m] compose conf/train.yaml, fine-tune the learned perception model on
                             the train suite (resumable), write model.onnx + model.json
+
+  bash completion:  eval "$(physgraph run -sc install=bash)"
 """
 
 # Subcommands that live in their own module: name -> module under physgraph_core.cli whose

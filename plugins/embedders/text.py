@@ -174,7 +174,7 @@ def default_text_embedder() -> CachedTextEmbedder:
         if absent:
             log.warning("text matching by word and character overlap: %s not installed, so "
                         "no all-MiniLM-L6-v2 (synonyms such as fridge/refrigerator are "
-                        "missed); %s", ", ".join(absent), install_hint(absent))
+                        "missed); %s", ", ".join(absent), install_hint(absent, "text"))
             _DEFAULT = LexicalTextEmbedder()
         else:
             _DEFAULT = TextEmbedder()

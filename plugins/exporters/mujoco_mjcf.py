@@ -45,7 +45,6 @@ from typing import List, Optional
 import numpy as np
 
 from physgraph_core import atomic
-from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import Exporter, PluginConfig
 from physgraph_core.types import Material, SceneGraph
 

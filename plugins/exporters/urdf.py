@@ -36,7 +36,6 @@ from pathlib import Path
 import numpy as np
 
 from physgraph_core import atomic
-from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import Exporter, PluginConfig
 from physgraph_core.types import SceneGraph
 

@@ -183,6 +183,6 @@ def load_session(path: str | Path, *, threads: int = 1, providers: Sequence[str]
     Missing onnxruntime names ``pip install 'physgraph[learned]'``; a missing file names
     the file (``key`` is the config key that holds the path).
     """
-    require("onnxruntime", "the learned backends", extra="learned")
+    require("onnxruntime", "a learned backend", extra="learned")
     return open_session(str(path), key, "learned perception", providers=list(providers),
                         threads=threads, prefix=key.rsplit(".", 1)[0])

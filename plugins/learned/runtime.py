@@ -68,7 +68,7 @@ def resolve_model_path(model: str) -> Path:
 
 def require_onnxruntime() -> None:
     """Raise a one-line error naming the install command if onnxruntime is absent."""
-    require("onnxruntime", "the learned backends", extra="learned")
+    require("onnxruntime", "a learned backend", extra="learned")
 
 
 def _group_instances() -> Callable[..., np.ndarray]:

@@ -118,7 +118,6 @@ class SamPartSegmenter(PartSegmenter):
                            decoder_key="decoder_path")
 
     def segment(self, frame: Frame, object_mask: np.ndarray) -> list[np.ndarray]:
-        c = self.cfg
         full_mask = np.asarray(object_mask, dtype=bool)
         if not full_mask.any():
             return []

@@ -1,0 +1,1 @@
+"""The shipped PerceptionNet weights and their model card (package data)."""
