@@ -42,3 +42,28 @@ class PluginNotFoundError(ConfigError):
 
 class RunLocked(InputError):
     """Another live run is writing into the same folder: nothing of it may be touched."""
+
+
+class SystemLimitError(PhysGraphError):
+    """The machine refused: no permission, a full or read-only disk, not enough memory,
+    input nested deeper than Python parses. The user can fix it; no traceback helps."""
+
+
+def as_user_error(exc: BaseException) -> PhysGraphError | None:
+    """``exc`` as one line a user can act on, or None for a bug (which keeps its traceback).
+
+    OSErrors name the path and the reason (``[Errno 28] No space left on device``), a
+    MemoryError asks for smaller sizes, a RecursionError names over-deep input.
+    """
+    if isinstance(exc, PhysGraphError):
+        return exc
+    if isinstance(exc, OSError) and exc.errno is not None:
+        where = f" {exc.filename}" if exc.filename else ""
+        return SystemLimitError(f"cannot write or read{where}: [Errno {exc.errno}] "
+                                f"{exc.strerror}")
+    if isinstance(exc, MemoryError):
+        return SystemLimitError("out of memory: the sizes asked for (image size, frames, "
+                                "voxels, map resolution) do not fit; choose smaller ones")
+    if isinstance(exc, RecursionError):
+        return SystemLimitError("input nested too deeply to process (RecursionError)")
+    return None

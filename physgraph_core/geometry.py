@@ -17,7 +17,7 @@ from .types import Intrinsics
 
 __all__ = [
     "backproject",
-    "check_rigid",
+    "MAX_TRANSLATION_M", "check_rigid",
     "dominant_plane",
     "fit_plane",
     "normals_from_depth",
@@ -129,17 +129,27 @@ def project(points_world: np.ndarray, intrinsics: Intrinsics,
     return uv, z
 
 
-def check_rigid(pose: np.ndarray, atol: float = 1e-4) -> str | None:
+# A camera pose in metres beyond this from the origin is a unit or parsing error (a scan
+# spans metres to a few hundred); past it the map's arithmetic overflows or hangs.
+MAX_TRANSLATION_M = 1.0e4
+
+
+def check_rigid(pose: np.ndarray, atol: float = 1e-4,
+                max_translation_m: float = MAX_TRANSLATION_M) -> str | None:
     """Why ``pose`` is not a proper rigid 4x4 transform, or None when it is one.
 
-    Checks: shape 4x4, all finite, bottom row ``[0, 0, 0, 1]``, ``R^T R = I`` (no scale
-    or shear) and ``det(R) = +1`` (no reflection), each within ``atol``.
+    Checks: shape 4x4, all finite, translation within ``max_translation_m`` per axis,
+    bottom row ``[0, 0, 0, 1]``, ``R^T R = I`` (no scale or shear) and ``det(R) = +1``
+    (no reflection), each within ``atol``.
     """
     T = np.asarray(pose, dtype=np.float64)
     if T.shape != (4, 4):
         return f"pose must be 4x4, got shape {T.shape}"
     if not np.all(np.isfinite(T)):
         return "pose has non-finite entries (NaN or inf)"
+    if np.abs(T[:3, 3]).max() > max_translation_m:
+        return (f"translation {np.array2string(T[:3, 3], precision=4)} is beyond "
+                f"{max_translation_m:g} m (poses are in metres)")
     if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0), rtol=0.0, atol=atol):
         return f"bottom row is {T[3].tolist()}, expected [0, 0, 0, 1]"
     R = T[:3, :3]

@@ -140,6 +140,11 @@ class Registry:
         if not name:
             raise ConfigError(f"config {where!r} has no 'name' selecting a {kind} plugin")
         spec = self.spec(kind, str(name))
+        known = {f.name for f in dataclasses.fields(spec.config)}
+        unknown = sorted(str(k) for k in raw.keys() if str(k) not in known)
+        if unknown:  # `+detector.bogus=1` adds a key no dataclass reads: refuse, not ignore
+            raise ConfigError(f"unknown config key {where}.{unknown[0]} for {kind} "
+                              f"{spec.name!r}; its keys: {', '.join(sorted(known))}")
         try:
             merged = OmegaConf.merge(OmegaConf.structured(spec.config), raw)
             return cast(PluginConfig, OmegaConf.to_object(merged))
@@ -152,7 +157,12 @@ class Registry:
         """Build the backend a config node selects, checking it implements its interface."""
         cfg = self.typed_config(kind, node, key)
         spec = self.spec(kind, cfg.name)
-        backend = spec.factory(cfg)
+        try:
+            backend = spec.factory(cfg)
+        except ValueError as exc:  # a plugin's own range check: one line naming the key
+            where = key or kind
+            message = str(exc)
+            raise ConfigError(message if where in message else f"{where}: {message}") from exc
         interface = INTERFACE_OF[kind]
         if not isinstance(backend, interface):
             wanted = " or ".join(t.__name__ for t in

@@ -334,16 +334,23 @@ def save_graph(graph: SceneGraph, path: Path | str, *, indent: int = 2) -> Path:
     return atomic.write_text(path, json.dumps(d, indent=indent) + "\n")
 
 
+def read_json(path: Path | str) -> Any:
+    """The JSON value in ``path``: every way reading it fails is an ``InputError`` naming
+    the file (missing, unreadable, not UTF-8, not JSON, nested too deeply to parse)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("required file is missing", path=path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise InputError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}",
+                         path=path) from None
+    except RecursionError:
+        raise InputError("JSON nested too deeply to read", path=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {exc}", path=path) from None
+
+
 def load_graph(path: Path | str) -> SceneGraph:
     """Read and validate a ``scene_graph.json``; errors name the file and the field."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read scene graph: {exc}", path=path) from None
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"scene graph is not JSON: {exc.msg} at line {exc.lineno} "
-                         f"column {exc.colno}", path=path) from None
-    return graph_from_dict(d, source=str(path))
+    return graph_from_dict(read_json(path), source=str(path))

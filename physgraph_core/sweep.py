@@ -213,7 +213,7 @@ def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
     ``status["code"]`` set to 2; in a sweep the other jobs go on (None is returned), a
     single run stops with one line for our own errors and a traceback for others. The
     caller marks the job done (``mark_done``) when it really is."""
-    from .errors import PhysGraphError, RunLocked
+    from .errors import RunLocked, as_user_error
 
     digest, started = "", time.perf_counter()
     try:  # resolving the config may fail too (an unset ${oc.env:...}): recorded
@@ -237,9 +237,13 @@ def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
                     "resumes what can be resumed)", why, out_dir)
         raise SystemExit(EXIT_INTERRUPTED) from None
     except Exception as exc:  # noqa: BLE001 - recorded in status.json; see below
-        mark_failed(out_dir, digest, started, exc)
+        try:
+            mark_failed(out_dir, digest, started, exc)
+        except OSError as why:  # the disk that failed the run may refuse the status too
+            log.error("physgraph: cannot record the failure in %s: %s", out_dir, why)
         status["code"] = 2
-        if not isinstance(exc, PhysGraphError):
+        user = as_user_error(exc)  # a full disk, no permission, too little memory: one line
+        if user is None:
             # the traceback goes to the run log; a single run also shows it (a bug of ours)
             log.error("physgraph: run %s failed", out_dir, exc_info=exc,
                       extra={"file_only": True})
@@ -248,7 +252,7 @@ def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
                           type(exc).__name__, exc)
                 return None
             raise
-        log.error("physgraph: error: %s", exc)
+        log.error("physgraph: error: %s", user)
         if multirun:
             return None
         raise SystemExit(2) from None

@@ -23,9 +23,9 @@ from omegaconf.errors import OmegaConfBaseException
 from ..atomic import write_json
 from ..errors import ConfigError, InputError
 from ..interfaces import DataSource, SceneCollection
-from ..metrics import evaluate_job
+from ..metrics import GroundTruth, evaluate_job, load_ground_truth
 from ..metrics.pooled import pool_metrics
-from ..pipeline.params import KEYFRAME_SELECTIONS, MASS_MODELS, PipelineParams
+from ..pipeline.params import PipelineParams, check_params
 from ..pipeline.run import Components, build_scene_graph
 from ..point_sets import PointSets, graph_points, save_points
 from ..progress import progress_task
@@ -71,12 +71,7 @@ def pipeline_params(cfg: DictConfig) -> PipelineParams:
         params: PipelineParams = OmegaConf.to_object(merged)  # type: ignore[assignment]
     except OmegaConfBaseException as exc:
         raise ConfigError(f"invalid config value at 'pipeline.{exc.full_key}': {exc.msg}") from None
-    if params.mass.model not in MASS_MODELS:
-        raise ConfigError(f"pipeline.mass.model must be one of {list(MASS_MODELS)}, "
-                          f"got {params.mass.model!r}")
-    if params.keyframes.selection not in KEYFRAME_SELECTIONS:
-        raise ConfigError(f"pipeline.keyframes.selection must be one of "
-                          f"{list(KEYFRAME_SELECTIONS)}, got {params.keyframes.selection!r}")
+    check_params(params)
     return params
 
 
@@ -103,14 +98,18 @@ def build_components(cfg: DictConfig, registry: Registry) -> tuple[Components, l
 def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Registry,
               config: dict[str, Any], digest: str | None = None) -> RunResult:
     """One scene: build the graph, export, write geometry, provenance and metrics (the
-    previous run's listed outputs deleted first, this run's listed in ``outputs.json``)."""
+    previous run's listed outputs deleted first, this run's listed in ``outputs.json``).
+    Ground truth is read and checked first, so a bad file costs no pipeline run."""
     clear_outputs(out_dir)
     params = pipeline_params(cfg)
     seed_everything(params.seed)
     components, exporters = build_components(cfg, registry)
+    root = getattr(source, "root", None)
+    scene_dir = Path(root) if root is not None else None
+    truth = ground_truth_of(source, scene_dir)
     run_info: dict[str, Any] = {}
-    log.info("scene %s: %d frames; %s", getattr(source, "root", None) or "(in memory)",
-             len(source), ", ".join(f"{kind}={cfg[kind].name}" for kind in STAGES))
+    log.info("scene %s: %d frames; %s", scene_dir or "(in memory)", len(source),
+             ", ".join(f"{kind}={cfg[kind].name}" for kind in STAGES))
     show = bool(cfg.get("progress", True))
     t0 = time.perf_counter()
     graph = build_scene_graph(source, components, params, progress=show, run_info=run_info)
@@ -119,6 +118,29 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
              sum(1 for o in graph.objects for p in o.parts if p.joint is not None),
              len(graph.edges), time.perf_counter() - t0)
     graph.provenance["config"] = redact(config)  # the graph is shared: no secrets in it
+    outputs, points = export_all(graph, exporters, out_dir, show)
+    record = {**{k: v for k, v in graph.provenance.items() if k != "config"}, **run_info}
+    write_json(out_dir / "provenance.json",
+               run_provenance(config, scene_dir, record, out_dir, digest))
+    metrics = None
+    if truth is not None:  # plus gt/points.npz, geometry.npz, affordances where they exist
+        metrics, answers = score(graph, points, truth, out_dir, show)
+        outputs.extend(answers)
+    record_outputs(out_dir, [*outputs, out_dir / "provenance.json", out_dir / "metrics.json"])
+    return RunResult(out_dir, graph, outputs, metrics)
+
+
+def ground_truth_of(source: DataSource, scene_dir: Path | None) -> GroundTruth | None:
+    """The source's ground truth with its points, queries and visibility, validated now."""
+    gt = source.ground_truth()
+    if gt is None:
+        return None
+    return load_ground_truth(scene_dir, gt) if scene_dir is not None else GroundTruth(gt)
+
+
+def export_all(graph: SceneGraph, exporters: list, out_dir: Path, show: bool
+               ) -> tuple[list[Path], PointSets]:
+    """Every exporter's files, then ``geometry.npz`` (the points ``eval`` scores)."""
     outputs: list[Path] = []
     with progress_task("export", len(exporters) + 1, show) as task:
         for name, exporter in exporters:
@@ -134,39 +156,28 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
         outputs.append(save_points(out_dir / "geometry.npz", points))
         task.advance()
         task.describe("export")
-    root = getattr(source, "root", None)
-    record = {**{k: v for k, v in graph.provenance.items() if k != "config"}, **run_info}
-    write_json(out_dir / "provenance.json",
-               run_provenance(config, Path(root) if root is not None else None, record,
-                              out_dir, digest))
-    metrics = None
-    gt = source.ground_truth()
-    if gt is not None:  # plus gt/points.npz, geometry.npz, affordances where they exist
-        scene_dir = Path(root) if root is not None else None
-        queries = scene_dir is not None and (scene_dir / "gt" / "affordances.json").is_file()
-        with progress_task("scoring", 2 if queries else 1, show) as task:
-            if queries:
-                task.describe("scoring: task queries")
-                outputs.append(answer_gt_queries(graph, points, gt, scene_dir, out_dir))
-                task.advance()
-            task.describe("scoring: metrics")
-            metrics = evaluate_job(graph, gt, out_dir, scene_dir)
-            write_json(out_dir / "metrics.json", metrics)
-            task.advance()
-            task.describe("scoring")
-    record_outputs(out_dir, [*outputs, out_dir / "provenance.json", out_dir / "metrics.json"])
-    return RunResult(out_dir, graph, outputs, metrics)
+    return outputs, points
 
 
-def answer_gt_queries(graph: SceneGraph, points: PointSets, gt: SceneGraph, scene_dir: Path,
-                      out_dir: Path) -> Path:
-    """The scene's task queries answered on this graph by the offline query reasoner,
-    as ``affordances.json`` (which ``evaluate_job`` and ``physgraph eval`` score)."""
+def score(graph: SceneGraph, points: PointSets, truth: GroundTruth, out_dir: Path,
+          show: bool) -> tuple[dict[str, Any], list[Path]]:
+    """``metrics.json``, after answering the scene's task queries (``affordances.json``)
+    with the offline query reasoner; returns the metrics and the answers file, if any."""
     from ..affordance_query import answer_truth_queries
-    from ..metrics import load_ground_truth
 
-    _, records = answer_truth_queries(graph, points, load_ground_truth(scene_dir, gt))
-    return write_json(out_dir / "affordances.json", {"answers": records})
+    written: list[Path] = []
+    with progress_task("scoring", 2 if truth.affordances is not None else 1, show) as task:
+        if truth.affordances is not None:
+            task.describe("scoring: task queries")
+            _, records = answer_truth_queries(graph, points, truth)
+            written.append(write_json(out_dir / "affordances.json", {"answers": records}))
+            task.advance()
+        task.describe("scoring: metrics")
+        metrics = evaluate_job(graph, truth, out_dir)
+        write_json(out_dir / "metrics.json", metrics)
+        task.advance()
+        task.describe("scoring")
+    return metrics, written
 
 
 def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import PhysGraphError
+from ..errors import PhysGraphError, as_user_error
 
 USAGE = """usage: physgraph [--version] {run,demo,plugins,make-scene,bench-data,eval,bench,query,report,train} ...
 
@@ -125,8 +125,11 @@ def main(argv: list[str] | None = None) -> int:
 
             module = importlib.import_module(f"{__package__}.{MODULE_COMMANDS[cmd]}")
             return int(module.main(cmd, rest))
-    except PhysGraphError as exc:
-        print(f"physgraph: error: {exc}", file=sys.stderr)
+    except (PhysGraphError, OSError, MemoryError, RecursionError) as exc:
+        user = as_user_error(exc)
+        if user is None:  # an OSError without an errno: a bug, with its traceback
+            raise
+        print(f"physgraph: error: {user}", file=sys.stderr)
         return 2
     print(f"physgraph: unknown command {cmd!r}\n{USAGE}", file=sys.stderr)
     return 1

@@ -9,6 +9,9 @@ from pathlib import Path
 from ..errors import ConfigError
 
 
+MAX_SIDE_PX = 8192  # the largest image side a scene is rendered at
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -16,6 +19,8 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT like 640x480, got {text!r}")
     if w <= 0 or h <= 0:
         raise argparse.ArgumentTypeError(f"size must be positive, got {text!r}")
+    if max(w, h) > MAX_SIDE_PX:  # 100000x100000 would ask for terabytes of frames
+        raise argparse.ArgumentTypeError(f"size at most {MAX_SIDE_PX}x{MAX_SIDE_PX}, got {text!r}")
     return w, h
 
 

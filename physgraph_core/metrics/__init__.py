@@ -96,14 +96,11 @@ def evaluate_run(run_dir: Path | str, scene_dir: Path | str,
                            **kwargs)
 
 
-def evaluate_job(graph: SceneGraph, gt: SceneGraph, run_dir: Path,
-                 scene_dir: Path | None = None, **kwargs: Any) -> dict[str, Any]:
-    """Score an in-memory run: its graph and GT, plus whatever point and affordance files
-    lie in ``run_dir`` and ``scene_dir/gt`` (each one optional)."""
-    prediction = load_prediction(run_dir, graph)
-    truth = (load_ground_truth(scene_dir, gt) if scene_dir is not None
-             else GroundTruth(gt))
-    return evaluate_loaded(prediction, truth, **kwargs)
+def evaluate_job(graph: SceneGraph, truth: GroundTruth, run_dir: Path,
+                 **kwargs: Any) -> dict[str, Any]:
+    """Score an in-memory run against ground truth loaded before it ran
+    (``load_ground_truth``), with whatever point and affordance files lie in ``run_dir``."""
+    return evaluate_loaded(load_prediction(run_dir, graph), truth, **kwargs)
 
 
 __all__ = [

@@ -12,14 +12,13 @@ beside them.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
 from ..point_sets import PointSets, load_points
-from ..scene_io import load_graph
+from ..scene_io import load_graph, read_json
 from ..types import SceneGraph
 from .affordance import AffordanceQuery
 from .articulation import PartVisibility
@@ -46,16 +45,6 @@ class Prediction:
     affordances: dict[str, list[str]] | None = None
 
 
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read file: {exc}", path=path) from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
-                         path=path) from None
-
-
 def _list_of(d: Any, key: str, path: Path) -> list[Any]:
     if not isinstance(d, dict) or not isinstance(d.get(key), list):
         raise InputError(f"expected an object with a list {key!r}", path=path, field=key)
@@ -79,7 +68,7 @@ def _item_str(item: dict[str, Any], key: str, path: Path, field: str,
 def load_gt_affordances(path: Path, graph: SceneGraph,
                         points: PointSets | None) -> list[AffordanceQuery]:
     """Parse ``gt/affordances.json``; every GT part it names must have GT points."""
-    d = _read_json(path)
+    d = read_json(path)
     if isinstance(d, dict) and d.get("version", AFFORDANCE_VERSION) != AFFORDANCE_VERSION:
         raise InputError(f"unsupported version {d.get('version')!r} (expected "
                          f"{AFFORDANCE_VERSION})", path=path, field="version")
@@ -118,7 +107,7 @@ def load_pred_affordances(path: Path) -> dict[str, list[str]]:
     exist is a wrong answer (IoU 0), not a broken file.
     """
     answers: dict[str, list[str]] = {}
-    for i, item in enumerate(_list_of(_read_json(path), "answers", path)):
+    for i, item in enumerate(_list_of(read_json(path), "answers", path)):
         where = f"answers[{i}]"
         if not isinstance(item, dict):
             raise InputError("expected an object", path=path, field=where)
@@ -171,7 +160,7 @@ def load_ground_truth(scene_dir: Path | str, graph: SceneGraph | None = None) ->
 
 def load_part_visibility(path: Path) -> PartVisibility:
     """``gt/part_visibility.json``: how many frames show each part, and how large."""
-    d = _read_json(path)
+    d = read_json(path)
     if not isinstance(d, dict) or d.get("version") != 1:
         raise InputError("expected a part-visibility file of version 1", path=path,
                          field="version")

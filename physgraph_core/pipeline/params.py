@@ -63,3 +63,71 @@ class PipelineParams:
     keyframes: KeyframeParams = field(default_factory=KeyframeParams)
     mass: MassParams = field(default_factory=MassParams)
     seed: int = 0
+
+
+def _num(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() else f"{x:g}"
+
+
+def _between(lo: float, hi: float, lo_open: bool = False) -> tuple[str, object]:
+    left = "(" if lo_open else "["
+    return (f"in {left}{_num(lo)}, {_num(hi)}]",
+            lambda v: (lo < v if lo_open else lo <= v) and v <= hi)
+
+
+def _at_least(lo: float, strict: bool = False) -> tuple[str, object]:
+    return ((f"> {_num(lo)}", lambda v: v > lo) if strict
+            else (f">= {_num(lo)}", lambda v: v >= lo))
+
+
+# each parameter's valid range, by dotted key under ``pipeline``
+RANGES: dict[str, tuple[str, object]] = {
+    "association.lambda_geo": _between(0.0, 1.0),  # a weight of the two similarity terms
+    "association.delta_s": _between(0.0, 1.0),
+    "association.box_margin": _between(0.0, 1.0),
+    "association.min_points": _at_least(1),
+    "association.min_detections": _at_least(1),
+    "association.merge_overlap": _between(0.0, 1.0),
+    "association.merge_cosine": _between(-1.0, 1.0),
+    "association.index_cell_m": _between(0.0, 100.0, lo_open=True),
+    "association.pose_jump_m": _at_least(0.0, strict=True),
+    "association.pose_jump_deg": _between(0.0, 180.0, lo_open=True),
+    "keyframes.count": _at_least(1),
+    "keyframes.min_score": _between(0.0, 1.0),
+    "keyframes.min_view_change_m": _at_least(0.0),
+    "keyframes.min_view_change_deg": _between(0.0, 180.0),
+    "keyframes.candidates": _at_least(1),
+    "keyframes.coverage_voxel_m": _between(0.0, 10.0, lo_open=True),
+    "mass.n_voxels": _between(1, 1_000_000),
+    "mass.knn": _between(1, 1000),
+    "mass.visibility_tolerance": _between(0.0, 10.0),
+    "mass.surface_cell_m": _between(0.0, 10.0, lo_open=True),
+    "seed": _between(0, 2**32 - 1),
+}
+
+
+def check_params(params: PipelineParams) -> None:
+    """Every method parameter within its range, else a ``ConfigError`` naming the key: a
+    value out of range silently changes results (``n_voxels=0`` doubled masses)."""
+    from ..errors import ConfigError
+
+    for key, (what, ok) in RANGES.items():
+        node: object = params
+        for part in key.split("."):
+            node = getattr(node, part)
+        if not ok(node):  # type: ignore[operator]
+            raise ConfigError(f"pipeline.{key} must be {what}, got {node!r}")
+    kf = params.keyframes
+    if kf.candidates < kf.count:
+        raise ConfigError(f"pipeline.keyframes.candidates ({kf.candidates}) must be >= "
+                          f"pipeline.keyframes.count ({kf.count})")
+    lo, hi = params.mass.thickness_range
+    if not 0 < lo <= 1 <= hi:
+        raise ConfigError("pipeline.mass.thickness_range must be [low, high] with "
+                          f"0 < low <= 1 <= high, got {[lo, hi]}")
+    if params.keyframes.selection not in KEYFRAME_SELECTIONS:
+        raise ConfigError(f"pipeline.keyframes.selection must be one of "
+                          f"{list(KEYFRAME_SELECTIONS)}, got {params.keyframes.selection!r}")
+    if params.mass.model not in MASS_MODELS:
+        raise ConfigError(f"pipeline.mass.model must be one of {list(MASS_MODELS)}, "
+                          f"got {params.mass.model!r}")

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..errors import InputError
+from ..geometry import check_rigid
 from ..interfaces import Detector, Embedder, MapBackend
 from ..types import AABB, Detection, Frame, Gaussians
 from .keyframes import KeyframeCandidate, select_keyframes, surface_voxels
@@ -57,7 +59,29 @@ class PerceptionStats:
     removed_noise: int = 0
     post_merged: int = 0
     frames_with_invalid_depth: int = 0  # NaN / inf / negative depth values (treated as holes)
+    frames_with_little_depth: int = 0  # valid depth on under MIN_VALID_DEPTH_SHARE of pixels
     pose_jumps: int = 0  # camera moved farther than a handheld scan can between two frames
+
+
+# A frame with valid depth (finite, > 0) on fewer pixels than this share maps next to
+# nothing: counted, and the run warns (an all-zero depth, a wrong depth scale or format).
+MIN_VALID_DEPTH_SHARE = 0.05
+
+
+def input_warnings(stats: PerceptionStats, n_objects: int,
+                   little_depth_sources: list[str]) -> list[str]:
+    """What the run should warn about the input it was given (empty when all is well)."""
+    out = []
+    if stats.frames_with_little_depth:
+        first = ", ".join(little_depth_sources[:3])
+        out.append(f"{stats.frames_with_little_depth} of {stats.frames} frames have valid "
+                   f"depth on under {MIN_VALID_DEPTH_SHARE:.0%} of their pixels (first: "
+                   f"{first}); check the depth images and their depth scale")
+    if stats.frames and n_objects == 0:
+        out.append(f"the scene graph has no objects after {stats.frames} frames "
+                   f"({stats.detections} detections, {stats.dropped_few_points} dropped for "
+                   f"too few depth points)")
+    return out
 
 
 def cosine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -110,6 +134,7 @@ class Perception:
         self.assoc = association or AssociationParams()
         self.kf = keyframes or KeyframeParams()
         self.stats = PerceptionStats()
+        self.little_depth_sources: list[str] = []  # the first frames counted as such
         self.stage_seconds: dict[str, float] = defaultdict(float)  # detect, embed, lift, associate
         self._objects: dict[int, TrackedObject] = {}
         self._index = AABBGrid(self.assoc.index_cell_m)
@@ -151,9 +176,18 @@ class Perception:
         """Count what a frame gets wrong; nothing here stops the run: invalid depth is
         a hole (the lift keeps finite depth > 0 only), and after a pose jump association
         still works in the world frame, but the jump is worth reporting."""
+        reason = check_rigid(frame.pose, atol=1e-3)
+        if reason is not None:  # the readers check too; this covers frames fed from Python
+            raise InputError(f"frame {frame.index} ({frame.source or 'in memory'}): the pose "
+                             f"is not a rigid camera-to-world transform: {reason}")
         d = frame.depth
         if not np.all(np.isfinite(d)) or (d < 0).any():
             self.stats.frames_with_invalid_depth += 1
+        if np.count_nonzero(np.isfinite(d) & (d > 0)) < MIN_VALID_DEPTH_SHARE * d.size:
+            self.stats.frames_with_little_depth += 1
+            if len(self.little_depth_sources) < 3:
+                self.little_depth_sources.append(
+                    f"frame {frame.index}" + (f" ({frame.source})" if frame.source else ""))
         prev = self._last_pose
         if prev is not None:
             step, angle = pose_change(prev, frame.pose)

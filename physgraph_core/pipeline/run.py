@@ -9,6 +9,7 @@ typed objects of ``physgraph_core.types``; backends come in already built
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -20,10 +21,12 @@ from ..errors import InputError
 from ..interfaces import DataSource, Detector, Embedder, MapBackend, PartSegmenter, Reasoner
 from ..progress import progress_task
 from ..types import Frame, SceneGraph
-from .params import PipelineParams
-from .perception import Perception
+from .params import PipelineParams, check_params
+from .perception import Perception, input_warnings
 from .reasoning import reason_object
 from .relations import object_edges
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -56,6 +59,7 @@ class SceneGraphBuilder:
                  frame_lookup: Callable[[int], Frame] | None = None) -> None:
         self.components = components
         self.params = params or PipelineParams()
+        check_params(self.params)
         self.up = np.asarray(up, dtype=np.float64)
         self.perception = Perception(components.detector, components.embedder,
                                      components.map, self.params.association,
@@ -112,6 +116,12 @@ class SceneGraphBuilder:
         }
         self.run_info = {"timings": dict(self.timings),
                          "stage_seconds": dict(self.perception.stage_seconds)}
+        for message in input_warnings(self.perception.stats, len(objects),
+                                      self.perception.little_depth_sources):
+            log.warning("physgraph: warning: %s", message)
+        if fallbacks:  # a model reasoner's failed answers, each in the graph's provenance
+            log.warning("physgraph: warning: %d reasoner answers fell back to the rules "
+                        "(provenance: reasoner_fallbacks)", len(fallbacks))
         usage = getattr(c.reasoner, "usage", None)
         if callable(usage):  # a model-backed reasoner's token and cost totals
             totals = usage()

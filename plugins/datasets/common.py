@@ -7,7 +7,6 @@ their files are and how their metadata is written; ``PosedRGBDSource`` does the 
 
 from __future__ import annotations
 
-import json
 import math
 from abc import abstractmethod
 from collections.abc import Sequence
@@ -20,6 +19,7 @@ import numpy as np
 
 from physgraph_core.errors import ConfigError, InputError
 from physgraph_core.geometry import check_rigid
+from physgraph_core.scene_io import read_json as read_json_value
 from physgraph_core.interfaces import DataSource
 from physgraph_core.types import Frame, Intrinsics
 
@@ -67,15 +67,7 @@ def _is_number(x: object) -> bool:
 
 def read_json(path: Path) -> dict[str, Any]:
     """A JSON object from ``path``; InputError if missing, malformed or not an object."""
-    if not path.is_file():
-        raise InputError("required file is missing", path=path)
-    try:
-        obj = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}",
-                         path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read: {exc}", path=path) from None
+    obj = read_json_value(path)
     if not isinstance(obj, dict):
         raise InputError(f"expected a JSON object at top level, got {type(obj).__name__}",
                          path=path)

@@ -9,12 +9,16 @@
 ``cam_params.json`` is looked for in the scene folder, then in its parent. Each
 intrinsic and the depth scale resolve, field by field, as: the config field when set
 (not null), else ``cam_params.json``, else Replica's values (1200x680, fx = fy = 600,
-cx = 599.5, cy = 339.5, scale 6553.5). The frame count is the number of
+cx = 599.5, cy = 339.5, scale 6553.5) when there is no ``cam_params.json``. A
+``cam_params.json`` that lacks an intrinsic the config does not set is an error naming
+the file and keys (taking Replica's value for it would be silent); one without ``scale``
+takes Replica's with a warning. The frame count is the number of
 ``results/frame*.jpg`` files; ``traj.txt`` must have at least that many rows.
 """
 
 from __future__ import annotations
 
+import logging
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +41,8 @@ from .common import (
     read_poses,
     resolve_root,
 )
+
+log = logging.getLogger(__name__)
 
 # Replica as rendered for NICE-SLAM / SplaTAM (their cam_params.json and configs).
 REPLICA_CAMERA: dict[str, float] = {
@@ -86,6 +92,16 @@ def _resolve_camera(cfg: ReplicaConfig, root: Path) -> tuple[Intrinsics, float, 
         if not isinstance(cam, dict):
             raise InputError("expected an object {w, h, fx, fy, cx, cy, scale}",
                              path=cam_path, field="camera")
+        lacking = [key for key, name in zip(_CAM_KEYS, REPLICA_CAMERA)
+                   if key not in cam and getattr(cfg, name) is None]
+        if lacking:
+            raise InputError(f"lacks {', '.join('camera.' + k for k in lacking)} (add them, "
+                             "or set them as dataset.width/height/fx/fy/cx/cy)",
+                             path=cam_path)
+        if "scale" not in cam and cfg.depth_scale is None:
+            log.warning("physgraph: warning: %s has no camera.scale: depth / %s (Replica's) "
+                        "is taken as metres; set dataset.depth_scale if that is wrong",
+                        cam_path, REPLICA_DEPTH_SCALE)
         from_file = parse_intrinsics(cam, cam_path, "camera", keys=_CAM_KEYS,
                                      defaults=defaults)
         defaults = {k: getattr(from_file, k) for k in REPLICA_CAMERA}
