@@ -13,6 +13,8 @@ from typing import Literal
 
 import numpy as np
 
+from .text import clean_text
+
 JointType = Literal["revolute", "prismatic"]
 MotionType = Literal["revolute", "prismatic", "fixed"]
 
@@ -81,6 +83,9 @@ class Detection:
     score: float
     box: tuple[int, int, int, int]  # x0, y0, x1, y1 (inclusive-exclusive pixels)
     track_id: int | None = None
+
+    def __post_init__(self) -> None:
+        self.label = clean_text(self.label)  # every label source: text.py
 
     @property
     def area(self) -> int:
@@ -174,6 +179,9 @@ class Material:
     density_kg_m3: float
     source: str = ""
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "name", clean_text(self.name))
+
 
 @dataclass
 class Joint:
@@ -198,6 +206,9 @@ class PartNode:
     points: np.ndarray | None = None  # (N, 3) world points observed on the part
     confidence: float = 1.0
 
+    def __post_init__(self) -> None:
+        self.label = clean_text(self.label)
+
 
 @dataclass
 class PartEdge:
@@ -206,6 +217,9 @@ class PartEdge:
     source: str
     target: str
     description: str
+
+    def __post_init__(self) -> None:
+        self.description = clean_text(self.description)
 
 
 @dataclass
@@ -224,6 +238,9 @@ class ObjectNode:
     n_detections: int = 0
     keyframes: list[int] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        self.label = clean_text(self.label)
+
 
 @dataclass
 class ObjectEdge:
@@ -233,6 +250,9 @@ class ObjectEdge:
     target: str
     relation: str
     confidence: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.relation = clean_text(self.relation)
 
 
 @dataclass

@@ -20,6 +20,7 @@ from physgraph_core.affordance_query import (
     evaluate_affordance_run,
     load_run,
 )
+from physgraph_core.errors import InputError
 from physgraph_core.cli.main import main as cli
 from physgraph_core.graph_compact import compact_graph, compact_ids, compact_text
 from physgraph_core.scene_io import graph_to_dict, load_graph, save_graph
@@ -174,11 +175,14 @@ def test_cli_bad_graph_and_odd_labels(ci_suite: Path, tmp_path: Path,
     odd.mkdir()
     graph = load_graph(_scene(ci_suite) / "scene_graph.json")
     oven = next(o for o in graph.objects if o.label == "oven")
-    oven.parts[1].label = "door\x07\u2603"
+    oven.parts[1].label = "door\x07"  # set past the constructor's cleaning: refused on save
+    with pytest.raises(InputError, match="label"):
+        save_graph(graph, odd / "scene_graph.json")
+    oven.parts[1].label = "door\u2603"  # printable but not ASCII: escaped when printed
     save_graph(graph, odd / "scene_graph.json")
     assert cli(["query", str(odd), "open the oven"]) == 0
     out = capsys.readouterr().out
-    assert "\x07" not in out and "\\u0007\\u2603" in out
+    assert "\u2603" not in out and "\\u2603" in out
     assert escape_label("plain label") == "plain label"
 
 

@@ -84,12 +84,12 @@ def _at_least(lo: float, strict: bool = False) -> tuple[str, object]:
 RANGES: dict[str, tuple[str, object]] = {
     "association.lambda_geo": _between(0.0, 1.0),  # a weight of the two similarity terms
     "association.delta_s": _between(0.0, 1.0),
-    "association.box_margin": _between(0.0, 1.0),
+    "association.box_margin": _at_least(0.0),
     "association.min_points": _at_least(1),
     "association.min_detections": _at_least(1),
     "association.merge_overlap": _between(0.0, 1.0),
     "association.merge_cosine": _between(-1.0, 1.0),
-    "association.index_cell_m": _between(0.0, 100.0, lo_open=True),
+    "association.index_cell_m": _at_least(0.0, strict=True),
     "association.pose_jump_m": _at_least(0.0, strict=True),
     "association.pose_jump_deg": _between(0.0, 180.0, lo_open=True),
     "keyframes.count": _at_least(1),
@@ -97,11 +97,11 @@ RANGES: dict[str, tuple[str, object]] = {
     "keyframes.min_view_change_m": _at_least(0.0),
     "keyframes.min_view_change_deg": _between(0.0, 180.0),
     "keyframes.candidates": _at_least(1),
-    "keyframes.coverage_voxel_m": _between(0.0, 10.0, lo_open=True),
-    "mass.n_voxels": _between(1, 1_000_000),
+    "keyframes.coverage_voxel_m": _at_least(0.0, strict=True),
+    "mass.n_voxels": _between(1, 1_000_000),  # memory grows with it
     "mass.knn": _between(1, 1000),
-    "mass.visibility_tolerance": _between(0.0, 10.0),
-    "mass.surface_cell_m": _between(0.0, 10.0, lo_open=True),
+    "mass.visibility_tolerance": _at_least(0.0),
+    "mass.surface_cell_m": _at_least(0.0, strict=True),
     "seed": _between(0, 2**32 - 1),
 }
 

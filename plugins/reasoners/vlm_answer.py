@@ -20,6 +20,7 @@ from typing import Any
 import jsonschema
 import numpy as np
 
+from physgraph_core.text import clean_text
 from physgraph_core.types import Material, PartAnswer, ReasoningView, RelationQuery, ViewAnswer
 
 # Bump when the prompt, the schema or the mapping changes: it is part of the cache key.
@@ -137,8 +138,9 @@ def material_key(name: str) -> str:
 
 
 def clean_label(text: str) -> str:
-    """A model's label as a node label: lower case, single spaces."""
-    return " ".join(text.split()).lower()
+    """A model's label as a node label: lower case, and clean (``physgraph_core.text``:
+    no control characters or unpaired surrogates, bounded), before it is cached."""
+    return clean_text(text).lower()
 
 
 def normalise_materials(value: Any, known: set[str]) -> None:
