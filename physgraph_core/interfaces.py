@@ -145,6 +145,11 @@ class Reasoner(ABC):
     def relate(self, query: RelationQuery) -> tuple[str, float]:
         """The relation ``source -> target`` ("on", "in", ...) and its confidence."""
 
+    def set_run_dir(self, run_dir: Path) -> Path | None:
+        """Where the run's outputs go: a model-backed reasoner writes its per-call usage
+        log there and returns the file; the offline ones write nothing (None)."""
+        return None
+
 
 class Exporter(ABC):
     """Writes the scene graph in one format into the run directory."""

@@ -170,6 +170,53 @@ def redact(value: Any) -> Any:
     return value
 
 
+# ``key=value`` inside a string (Hydra's override lists and override_dirname)
+_ASSIGNMENT = re.compile(r"(?P<key>[+~]*[\w.]+)=(?P<value>[^,\s]*)")
+
+
+def _redact_assignments(text: str) -> str:
+    def one(m: re.Match[str]) -> str:
+        key = m.group("key")
+        leaf = key.rsplit(".", 1)[-1]
+        if _SECRET_KEY.search(leaf) and not leaf.endswith("_env") and m.group("value"):
+            return f"{key}=<redacted>"
+        return m.group(0)
+
+    return _ASSIGNMENT.sub(one, text)
+
+
+def _redact_snapshot(value: Any) -> Any:
+    """``redact`` plus ``key=value`` strings (overrides): what a ``.hydra`` file may keep."""
+    value = redact(value)
+    if isinstance(value, Mapping):
+        return {k: _redact_snapshot(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_redact_snapshot(v) for v in value]
+    if isinstance(value, str):
+        return _redact_assignments(value)
+    return value
+
+
+def redact_hydra_snapshot(folder: Path) -> list[Path]:
+    """Rewrite Hydra's ``.hydra/*.yaml`` in ``folder`` without secrets (a key-like value or
+    credentials in a URL given on the command line); returns the files changed."""
+    import yaml
+
+    from .atomic import write_text
+
+    changed = []
+    for name in ("config.yaml", "overrides.yaml", "hydra.yaml"):
+        path = Path(folder) / name
+        if not path.is_file():
+            continue
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        safe = _redact_snapshot(data)
+        if safe != data:
+            write_text(path, yaml.safe_dump(safe, sort_keys=False, allow_unicode=True))
+            changed.append(path)
+    return changed
+
+
 def llm_cache_counts(usage: Mapping[str, Any] | None) -> dict[str, int] | None:
     """Cache hits and misses (answers fetched from the model) of a model-backed reasoner."""
     if not usage:

@@ -258,6 +258,18 @@ def run_recorded(out_dir: Path, multirun: bool, digest_of: Callable[[], str],
         raise SystemExit(2) from None
 
 
+def redact_snapshot(out_dir: Path) -> None:
+    """The job's ``.hydra/`` files without the secrets a command line gave (Hydra wrote
+    them before the job started)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from .provenance import redact_hydra_snapshot
+
+    subdir = HydraConfig.get().output_subdir
+    if subdir is not None:
+        redact_hydra_snapshot(out_dir / str(subdir))
+
+
 def call_hydra(task: Any, prog: str, argv: list[str], status: dict[str, int]) -> int:
     """Run a ``hydra.main`` task with ``argv`` as its command line; the exit code is 2
     when any job failed (a sweep's runs may have run in other processes, joblib or ray:

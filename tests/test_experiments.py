@@ -201,10 +201,18 @@ def test_a_run_on_data_without_ground_truth_writes_no_metrics(small_scene: Path,
 
 def test_a_secret_in_the_config_is_in_no_output_file(small_scene: Path, tmp_path: Path) -> None:
     res = _run("run", f"dataset.path={small_scene}", f"hydra.run.dir={tmp_path}",
-               "exporter=[json]", "progress=false", "+api_token=sk-not-for-files")
+               "exporter=[json]", "progress=false", "+api_token=sk-not-for-files",
+               "+reasoner_url=https://ann:pw-not-for-files@host/v1")
     assert res.returncode == 0, res.stderr[-3000:]
-    for name in ("scene_graph.json", "provenance.json", "metrics.json", "status.json"):
-        assert "sk-not-for-files" not in (tmp_path / name).read_text(), name
+    for name in ("scene_graph.json", "provenance.json", "metrics.json", "status.json",
+                 ".hydra/config.yaml", ".hydra/overrides.yaml", ".hydra/hydra.yaml",
+                 "physgraph.log"):
+        text = (tmp_path / name).read_text()
+        assert "sk-not-for-files" not in text and "pw-not-for-files" not in text, name
+    snapshot = yaml.safe_load((tmp_path / ".hydra" / "config.yaml").read_text())
+    assert snapshot["api_token"] == "<redacted>"
+    assert snapshot["reasoner_url"] == "https://<redacted>@host/v1"
+    assert "+api_token=<redacted>" in (tmp_path / ".hydra" / "overrides.yaml").read_text()
     graph = json.loads((tmp_path / "scene_graph.json").read_text())
     assert graph["provenance"]["config"]["api_token"] == "<redacted>"
 

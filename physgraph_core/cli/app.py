@@ -45,6 +45,7 @@ from ..sweep import (
     mark_failed,
     mark_running,
     record_outputs,
+    redact_snapshot,
     run_recorded,
 )
 from ..types import SceneGraph
@@ -107,6 +108,7 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
     root = getattr(source, "root", None)
     scene_dir = Path(root) if root is not None else None
     truth = ground_truth_of(source, scene_dir)
+    usage_file = components.reasoner.set_run_dir(out_dir)  # a model reasoner's call log
     run_info: dict[str, Any] = {}
     log.info("scene %s: %d frames; %s", scene_dir or "(in memory)", len(source),
              ", ".join(f"{kind}={cfg[kind].name}" for kind in STAGES))
@@ -119,6 +121,8 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
              len(graph.edges), time.perf_counter() - t0)
     graph.provenance["config"] = redact(config)  # the graph is shared: no secrets in it
     outputs, points = export_all(graph, exporters, out_dir, show)
+    if usage_file is not None and usage_file.is_file():
+        outputs.append(usage_file)
     record = {**{k: v for k, v in graph.provenance.items() if k != "config"}, **run_info}
     write_json(out_dir / "provenance.json",
                run_provenance(config, scene_dir, record, out_dir, digest))
@@ -280,6 +284,7 @@ def hydra_entry(argv: list[str]) -> int:
     def _main(cfg: DictConfig) -> None:
         out_dir = Path(HydraConfig.get().runtime.output_dir)
         multirun = HydraConfig.get().mode.name == "MULTIRUN"
+        redact_snapshot(out_dir)
 
         def digest_of() -> str:
             config = OmegaConf.to_container(cfg, resolve=True)

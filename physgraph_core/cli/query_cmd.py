@@ -38,7 +38,8 @@ def _reasoner(args: argparse.Namespace) -> Any:
     from physgraph_plugins.reasoners.query_llm import LiteLLMQueryReasoner
 
     cfg = LiteLLMReasonerConfig(model=args.model, api_base=args.api_base,
-                                api_key_env=args.api_key_env, max_retries=args.max_retries)
+                                api_key_env=args.api_key_env, max_retries=args.max_retries,
+                                timeout_s=args.timeout)
     return LiteLLMQueryReasoner(cfg)
 
 
@@ -90,11 +91,15 @@ def main(cmd: str, argv: list[str]) -> int:
     ap.add_argument("--api-base", default="")
     ap.add_argument("--api-key-env", default="")
     ap.add_argument("--max-retries", type=int, default=2)
+    ap.add_argument("--timeout", type=float, default=30.0, metavar="SECONDS",
+                    help="litellm: give up on one model call after this long (default 30)")
     ap.add_argument("--allow-incomplete", action="store_true",
                     help="read RUN_DIR even if its status.json says it did not finish")
     args = ap.parse_args(argv)
     if args.top_k < 1:
         raise ConfigError("--top-k must be >= 1")
+    if not args.timeout > 0 or args.max_retries < 0:
+        raise ConfigError("--timeout must be > 0 and --max-retries >= 0")
     if (args.query is None) == (args.eval is None):
         ap.error("give either a QUERY or --eval SCENE_DIR")
     require_done(args.run_dir, args.allow_incomplete)

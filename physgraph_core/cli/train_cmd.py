@@ -52,7 +52,7 @@ def hydra_entry(argv: list[str]) -> int:
 
     from ..atomic import write_json
     from ..provenance import config_digest
-    from ..sweep import STATUS_FILE, call_hydra, mark_done, run_recorded
+    from ..sweep import STATUS_FILE, call_hydra, mark_done, redact_snapshot, run_recorded
 
     status = {"code": 0}
 
@@ -60,6 +60,7 @@ def hydra_entry(argv: list[str]) -> int:
     def _main(cfg: DictConfig) -> None:
         out_dir = Path(HydraConfig.get().runtime.output_dir)
         multirun = HydraConfig.get().mode.name == "MULTIRUN"
+        redact_snapshot(out_dir)
 
         def digest_of() -> str:
             config = OmegaConf.to_container(cfg, resolve=True)
