@@ -150,7 +150,8 @@ class Registry:
             return cast(PluginConfig, OmegaConf.to_object(merged))
         except OmegaConfBaseException as exc:
             full_key = f"{where}.{exc.full_key}" if getattr(exc, "full_key", None) else where
-            raise ConfigError(f"invalid config value at {full_key!r}: {exc.msg}") from None
+            first = str(exc.msg).splitlines()[0]  # OmegaConf appends full_key/object_type lines
+            raise ConfigError(f"invalid config value at {full_key!r}: {first}") from None
 
     def create(self, kind: str, node: DictConfig | dict[str, Any] | PluginConfig,
                key: str | None = None) -> Any:

@@ -41,6 +41,8 @@ LOCK_FILE = ".physgraph.lock"
 OUTPUTS_FILE = "outputs.json"
 EXIT_INTERRUPTED = 130
 FAILED_RUNS: list[str] = []  # filled by SweepSummary: the run folders that failed
+# sweep values refused before launch (an unknown plugin name), with why; see reject_unknown
+REJECTED: list[dict[str, str]] = []
 
 
 def read_status(folder: Path) -> dict[str, Any] | None:
@@ -270,6 +272,34 @@ def redact_snapshot(out_dir: Path) -> None:
         redact_hydra_snapshot(out_dir / str(subdir))
 
 
+def reject_unknown(argv: list[str], known: dict[str, list[str]]) -> list[str]:
+    """A multirun's overrides without the plugin names no installed plugin has.
+
+    Hydra checks every job's config before it launches any, so one unknown name in
+    ``detector=geometric,nosuch`` would stop the whole sweep. Each such name is left out
+    and recorded in ``REJECTED`` (``sweep.json``, the summary, exit code 2); the others run.
+    ``known`` maps a plugin kind to its names; sweep syntax beyond a plain comma list
+    (``choice()``, ``range()``, globs) and a list of only unknown names go to Hydra as given.
+    """
+    from .errors import PluginNotFoundError
+
+    REJECTED.clear()
+    out = []
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        kind = key.lstrip("+~")
+        if sep and kind in known and "," in value and not any(c in value for c in "()[]{}*"):
+            names = [v.strip() for v in value.split(",")]
+            good = [n for n in names if n in known[kind]]
+            if good and len(good) < len(names):
+                for bad in (n for n in names if n not in known[kind]):
+                    REJECTED.append({"override": f"{kind}={bad}",
+                                     "error": str(PluginNotFoundError(kind, bad, known[kind]))})
+                arg = f"{key}={','.join(good)}"
+        out.append(arg)
+    return out
+
+
 def call_hydra(task: Any, prog: str, argv: list[str], status: dict[str, int]) -> int:
     """Run a ``hydra.main`` task with ``argv`` as its command line; the exit code is 2
     when any job failed (a sweep's runs may have run in other processes, joblib or ray:
@@ -281,7 +311,7 @@ def call_hydra(task: Any, prog: str, argv: list[str], status: dict[str, int]) ->
         task()
     finally:
         sys.argv = saved
-    return 2 if FAILED_RUNS else status["code"]
+    return 2 if FAILED_RUNS or REJECTED else status["code"]
 
 
 def summarise_sweep(sweep_dir: Path, since: float | None = None) -> dict[str, Any]:
@@ -331,6 +361,8 @@ class SweepSummary(Callback):  # type: ignore[misc,valid-type]
         if not sweep_dir.is_dir():
             return
         summary = summarise_sweep(sweep_dir, self.started)
+        if REJECTED:
+            summary["rejected"] = list(REJECTED)
         write_json(sweep_dir / SWEEP_FILE, summary)
         failed = [r for r in summary["runs"] if r["state"] != "done"]
         FAILED_RUNS[:] = [r["run"] for r in failed]
@@ -339,3 +371,5 @@ class SweepSummary(Callback):  # type: ignore[misc,valid-type]
         print(f"physgraph: sweep {sweep_dir}: {len(summary['runs'])} runs ({counts})")
         for r in failed:
             print(f"  run {r['run']}: {r['state']}: {r['error'] or ''}".rstrip(": "))
+        for r in REJECTED:
+            print(f"  not run: {r['override']}: {r['error']}")

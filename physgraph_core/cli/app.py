@@ -46,6 +46,7 @@ from ..sweep import (
     mark_running,
     record_outputs,
     redact_snapshot,
+    reject_unknown,
     run_recorded,
 )
 from ..types import SceneGraph
@@ -71,7 +72,8 @@ def pipeline_params(cfg: DictConfig) -> PipelineParams:
         merged = OmegaConf.merge(OmegaConf.structured(PipelineParams), cfg.get("pipeline") or {})
         params: PipelineParams = OmegaConf.to_object(merged)  # type: ignore[assignment]
     except OmegaConfBaseException as exc:
-        raise ConfigError(f"invalid config value at 'pipeline.{exc.full_key}': {exc.msg}") from None
+        first = str(exc.msg).splitlines()[0]  # OmegaConf appends full_key/object_type lines
+        raise ConfigError(f"invalid config value at 'pipeline.{exc.full_key}': {first}") from None
     check_params(params)
     return params
 
@@ -302,6 +304,8 @@ def hydra_entry(argv: list[str]) -> int:
 
         print_summary(result)
 
+    if "-m" in argv or "--multirun" in argv:  # one unknown plugin name must not stop all
+        argv = reject_unknown(argv, {kind: registry.names(kind) for kind in STAGES + ("dataset",)})
     return call_hydra(_main, "physgraph run", argv, status)
 
 
