@@ -169,6 +169,7 @@ def test_nested_progress_shares_one_live_bar_and_removes_finished_lines() -> Non
         assert progress._LIVE == []
 
 
+@pytest.mark.slow
 def test_a_run_shows_progress_for_export_and_scoring(small_scene: Path, tmp_path: Path) -> None:
     res = subprocess.run([str(Path(sys.executable).parent / "physgraph"), "run",
                           f"dataset.path={small_scene}", f"hydra.run.dir={tmp_path / 'r'}",

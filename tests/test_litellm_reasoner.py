@@ -360,3 +360,33 @@ def test_answer_any_helper_answers_every_part(view):
                          {"role": "user", "content": [{"type": "text", "text": "Geometry (JSON):\n"
                                                        + json.dumps({"parts": [{"part": 0}]})}]}]}
     assert answer_any(body).content["parts"][0]["part"] == 0
+
+
+@pytest.mark.slow
+def test_a_run_whose_model_fails_counts_its_fallbacks_and_keeps_the_usage_log(
+        fake_chat_server, small_scene, tmp_path):  # noqa: F811
+    """End to end: every call fails (HTTP 500), the rules answer, the console says how
+    often, and the per-call log lands in the run folder, without the key."""
+    import subprocess
+    import sys
+
+    fake_chat_server.default = lambda body: Reply(status=500)
+    run = tmp_path / "run"
+    env = {**os.environ, FAKE_KEY_ENV: FAKE_KEY}
+    res = subprocess.run(
+        [str(Path(sys.executable).parent / "physgraph"), "run", f"dataset.path={small_scene}",
+         f"hydra.run.dir={run}", "exporter=[json]", "progress=false", "reasoner=litellm",
+         "reasoner.model=openai/gpt-5", f"reasoner.api_base={fake_chat_server.api_base}",
+         f"reasoner.api_key_env={FAKE_KEY_ENV}", "reasoner.max_retries=0",
+         "reasoner.backoff_s=0", f"reasoner.cache_dir={tmp_path / 'cache'}"],
+        capture_output=True, text=True, timeout=300, env=env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "reasoner answers fell back to the rules" in res.stderr
+    usage = (run / "reasoner_usage.jsonl").read_text()
+    events = [json.loads(line)["event"] for line in usage.splitlines()]
+    assert "fallback" in events and "call" in events
+    assert json.loads((run / "outputs.json").read_text())["files"].count(
+        "reasoner_usage.jsonl") == 1
+    for name in ("reasoner_usage.jsonl", "provenance.json", "physgraph.log",
+                 ".hydra/config.yaml"):
+        assert FAKE_KEY not in (run / name).read_text(), name
