@@ -184,7 +184,10 @@ def test_xml_parses_with_the_label_escaped(exported: dict) -> None:
         name = el.get("name", "")
         if el.tag != "text":
             assert re.fullmatch(r"[A-Za-z0-9_]*", name), name
-    assert not root.findall(".//freejoint") and root.find(".//geom[@type='plane']") is not None
+    assert root.find(".//geom[@type='plane']") is not None
+    for body in root.iter("body"):  # only objects without articulated parts are free
+        if body.find("freejoint") is not None:
+            assert body.find("body") is None and body.get("name", "").startswith("obj_")
 
 
 def test_bad_folder_names_are_refused() -> None:
@@ -204,7 +207,8 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def test_joints_have_predicted_types_axes_and_anchors(exported: dict) -> None:
     model, data, names = load(exported["out"])
-    assert model.njnt == 2
+    free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    assert model.njnt == 3 and [model.joint(j).name for j in free] == [f"{names['cup']}_free"]
     door = model.joint(names["cab/door 1"])
     drawer = model.joint(names["cab/drawer"])
     assert door.type[0] == mujoco.mjtJoint.mjJNT_HINGE
@@ -241,13 +245,16 @@ def test_geometry_and_mass(exported: dict) -> None:
     flat = graph.objects[1].parts[1].points
     assert np.ptp(world[:, 2]) < 0.02 and world[:, 2].min() < 0 < world[:, 2].max()
     assert np.all(world[:, :2].min(0) <= flat[:, :2].min(0))
-    cup = model.geom(names["cup"])
-    np.testing.assert_allclose(data.geom_xpos[cup.id], [2.45, 0.35, 0.8], atol=1e-9)
+    cup = model.geom(names["cup"])  # free (0.3 kg), lifted onto the table top's mesh,
+    # which stands up to 1.5 voxels proud of the points (see the mesh bounds above)
+    np.testing.assert_allclose(data.geom_xpos[cup.id][:2], [2.45, 0.35], atol=1e-9)
+    assert 0.8 <= data.geom_xpos[cup.id][2] <= 0.8 + 1.5 * (1.0 / 32) + 0.005
     np.testing.assert_allclose(model.geom_size[cup.id], [0.05, 0.05, 0.05], atol=1e-9)
     for obj in graph.objects:
         body = model.body(names[obj.id])
         assert model.body_subtreemass[body.id] == pytest.approx(obj.mass_kg, rel=1e-6)
-        np.testing.assert_allclose(data.xpos[body.id], obj.aabb.center, atol=1e-9)
+        lift = 0.0 if obj.id != "cup" else data.xpos[body.id][2] - obj.aabb.center[2]
+        np.testing.assert_allclose(data.xpos[body.id], obj.aabb.center + [0, 0, lift], atol=1e-9)
     # mass_kg split by density x mesh volume (steel drawer, wood body and door)
     cabinet = graph.objects[0]
     weights = [p.material.density_kg_m3 * mjcf.object_model(cabinet, mjcf.NameTable())
@@ -311,8 +318,10 @@ def test_simulation_is_stable(exported: dict) -> None:
     for _ in range(200):
         mujoco.mj_step(model, data)
     assert_stable(data)
-    lo, hi = model.jnt_range[:, 0], model.jnt_range[:, 1]
-    assert np.all(data.qpos >= lo - 0.05) and np.all(data.qpos <= hi + 0.05)
+    for j in range(model.njnt):  # the hinge and slide stay in range (the cup is free)
+        if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE:
+            q, (lo, hi) = data.qpos[model.jnt_qposadr[j]], model.jnt_range[j]
+            assert lo - 0.05 <= q <= hi + 0.05
 
 
 def test_up_from_provenance_and_reexport(tmp_path: Path) -> None:

@@ -460,7 +460,7 @@ def test_actuation_check_names_what_blocks_a_joint_and_a_wrong_axis(tmp_path: Pa
 
     cab = dense_cabinet()
     crate = ObjectNode("crate", "box", AABB(np.array([0.1, -0.45, 0.15]),
-                                            np.array([0.3, -0.40, 0.35])), 5.0,
+                                            np.array([0.3, -0.40, 0.35])), 20.0,  # fixed
                        parts=[PartNode("crate/body", "body", None, WOOD,
                                        points=dense_box([0.1, -0.45, 0.15], [0.3, -0.40, 0.35]))])
     graph = SceneGraph([cab, crate], provenance={"up": [0.0, 0.0, 1.0]})

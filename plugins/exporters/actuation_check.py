@@ -57,34 +57,66 @@ class ActuationReport:
                 "failed": [asdict(j) for j in self.joints if not j.passed]}
 
 
+def joint_gains(model: Any, hz: float) -> dict[str, tuple[float, float]]:
+    """(kp, kv) per hinge and slide joint for a critically damped ``hz`` response on the
+    joint's own inertia at rest (the mass matrix diagonal): gains from a fixed per-kg
+    factor are unstable on light knobs and sluggish on heavy doors."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    inertia = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, inertia)
+    omega = 2.0 * np.pi * hz
+    kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    out = {}
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) in kinds:  # not the freejoints of movable objects
+            m = float(inertia[int(model.jnt_dofadr[j]), int(model.jnt_dofadr[j])])
+            out[model.joint(j).name] = (omega ** 2 * m, 2.0 * omega * m)
+    return out
+
+
+def add_actuators(root: ET.Element, model: Any, kind: str, hz: float,
+                  prefix: str) -> list[str]:
+    """One ``position`` (ctrlrange = the joint's limits) or ``velocity`` (ctrlrange = the
+    range per second, both ways) actuator per hinge/slide joint of ``model`` (compiled
+    from ``root``), named ``prefix + joint``; returns the joint names in actuator order."""
+    act = root.find("actuator")
+    if act is None:
+        act = ET.SubElement(root, "actuator")
+    gains = joint_gains(model, hz)
+    for name, (kp, kv) in gains.items():
+        lo, hi = (float(v) for v in model.joint(name).range)
+        if kind == "position":
+            ET.SubElement(act, "position", name=f"{prefix}{name}", joint=name, kp=repr(kp),
+                          kv=repr(kv), ctrlrange=f"{lo!r} {hi!r}", ctrllimited="true")
+        elif kind == "velocity":  # tracks within 5 % despite the joint's own damping
+            span = hi - lo
+            damping = float(model.dof_damping[int(model.joint(name).dofadr[0])])
+            ET.SubElement(act, "velocity", name=f"{prefix}{name}", joint=name,
+                          kv=repr(kv / 2.0 + 20.0 * damping),
+                          ctrlrange=f"{-span!r} {span!r}", ctrllimited="true")
+        else:
+            raise ValueError(f"actuators must be position, velocity or none, got {kind!r}")
+    return list(gains)
+
+
 def _actuated_xml(xml_path: Path, hz: float) -> tuple[bytes, list[str]]:
-    """The scene with gravity compensation and one position actuator per joint, tuned to
-    a critically damped ``hz`` response on the joint's own inertia (gains in N/m or N·m/rad
-    from a fixed per-kg factor are unstable on light knobs and sluggish on heavy doors)."""
+    """The scene with gravity compensation on every articulated body and one position
+    actuator per joint (the check's own: an exported scene's actuators are set aside)."""
     import mujoco
 
     base = mujoco.MjModel.from_xml_path(str(xml_path))
-    data = mujoco.MjData(base)
-    mujoco.mj_forward(base, data)
-    inertia = np.zeros((base.nv, base.nv))
-    mujoco.mj_fullM(base, data, inertia)
     root = ET.parse(xml_path).getroot()
-    kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))  # no freejoints
-    joints = [base.joint(j).name for j in range(base.njnt) if int(base.jnt_type[j]) in kinds]
+    for old in root.findall("actuator"):
+        root.remove(old)
+    joints = list(joint_gains(base, hz))
     moving = {base.body(int(base.joint(n).bodyid[0])).name for n in joints}
     for body in root.iter("body"):
         if body.get("name") in moving:
             body.set("gravcomp", "1")
-    act = ET.SubElement(root, "actuator")
-    omega = 2.0 * np.pi * hz
-    for name in joints:
-        j = base.joint(name)
-        dof = int(j.dofadr[0])
-        kp = omega ** 2 * float(inertia[dof, dof])
-        ET.SubElement(act, "position", name=f"check_{name}", joint=name, kp=repr(kp),
-                      kv=repr(2.0 * omega * float(inertia[dof, dof])),
-                      ctrlrange=f"{float(j.range[0])!r} {float(j.range[1])!r}",
-                      ctrllimited="true")
+    add_actuators(root, base, "position", hz, "check_")
     return ET.tostring(root), joints
 
 

@@ -9,9 +9,13 @@ never left behind. The model (bodies, shapes, masses) is ``sim_model``'s, shared
 Model, in the world frame of the input poses (no rotation anywhere, so MuJoCo's world axes
 are the scene graph's):
 
-* one static body per object (``obj_<id>``) at its AABB centre, welded to the world (no
-  freejoint: the scene is a fixed environment); a floor plane under the lowest box and a
-  light;
+* one body per object (``obj_<id>``) at its AABB centre: furniture is welded to the
+  world; a small object (no articulated part, at most ``movable_max_kg`` and
+  ``movable_max_extent_m``: a mug, a book) gets a ``freejoint`` (``<body>_free``) so a
+  robot can pick it up, and is lifted out of whatever it interpenetrates at the start (the
+  reconstructed meshes of a mug and the table under it overlap by millimetres), or stays
+  fixed if it sits deep inside another's hull (``lift_free_bodies``); a floor plane under
+  the lowest box and a light;
 * fixed parts are geoms of that body (or of the articulated part they are attached to by a
   part edge); each articulated part is a child body (``part_<id>``) whose frame sits at the
   joint origin (body ``pos`` = the origin in the parent body's frame, joint ``pos`` = 0),
@@ -23,6 +27,10 @@ are the scene graph's):
   custom text;
 * inertials: explicit ``<inertial>`` per body (``inertiafromgeom="false"``): the part
   masses (``mass_kg`` split by density x volume) with the inertia of their meshes;
+* actuators on request (``actuators=position|velocity``): one per joint (``act_<joint>``),
+  ``ctrlrange`` from the joint limits (velocity: the range per second), gains for a
+  critically damped ``actuator_hz`` response on the part's own inertia
+  (``actuation_check.joint_gains``);
 * contacts: material constants map to ``solref``/``solimp``/``friction`` (see
   ``contact_params``); parts of one object never collide with each other (the
   reconstruction lets them overlap);
@@ -60,6 +68,7 @@ from .sim_model import (  # noqa: F401  (convex_hull, NameTable: re-exported for
     safe_folder,
 )
 
+ACTUATOR_KINDS = ("none", "position", "velocity")
 SCENE_FILE = "scene.xml"
 MESH_DIR = "meshes"
 _FIXED_RGBA = "0.7 0.7 0.7 1"
@@ -81,6 +90,10 @@ class MujocoExporterConfig(PluginConfig):
     floor: bool = True
     up: Optional[List[float]] = None  # world up; None: provenance["up"] or +z
     check_load: bool = True  # load the scene with MuJoCo before publishing the folder
+    movable_max_kg: float = 5.0  # objects this light (and small, and without joints) ...
+    movable_max_extent_m: float = 0.6  # ... get a freejoint; 0 = every object is fixed
+    actuators: str = "none"  # none | position | velocity: one actuator per joint
+    actuator_hz: float = 2.0  # the actuators' (critically damped) response frequency
 
 
 def mesh_settings(config) -> MeshSettings:
@@ -193,6 +206,7 @@ class SceneBuilder:
         self.world = ET.SubElement(self.root, "worldbody")
         self.contact = ET.SubElement(self.root, "contact")
         self.bounds: dict[str, tuple[np.ndarray, np.ndarray, int, bool]] = {}  # body -> box
+        self.free: list[str] = []  # the bodies with a freejoint
 
     def note(self, name: str, **values: str) -> None:
         """Keep raw ids, labels, shape kinds beside the sanitized name (no empty text)."""
@@ -242,6 +256,13 @@ class SceneBuilder:
             armature=repr(float(self.config.joint_armature)), **attrs,
         )
 
+    def movable(self, model: ObjectModel) -> bool:
+        """Small, light and without joints: free to be picked up (see the module docstring)."""
+        c, obj = self.config, model.obj
+        extent = float(np.max(obj.aabb.max - obj.aabb.min))
+        return (len(model.bodies) == 1 and 0 < obj.mass_kg <= c.movable_max_kg
+                and extent <= c.movable_max_extent_m)
+
     def add_object(self, model: ObjectModel) -> None:
         elements: dict[str, ET.Element] = {}
         frames: dict[str, np.ndarray] = {}
@@ -256,6 +277,9 @@ class SceneBuilder:
             elements[body.name], frames[body.name] = el, body.frame
             if body.joint is not None:
                 self.add_joint(el, body.name, body.joint)
+            elif body.parent is None and self.movable(model):
+                ET.SubElement(el, "freejoint", name=f"{body.name}_free")
+                self.free.append(body.name)
             self.add_inertial(el, model, body.name, body.frame)
             rgba = _FIXED_RGBA if k == 0 else _PART_RGBA[(k - 1) % len(_PART_RGBA)]
             for part in model.parts_of(body.name):
@@ -334,6 +358,72 @@ def build_scene(graph: SceneGraph, config: MujocoExporterConfig) -> tuple[bytes,
     return builder.xml_bytes(), builder.meshes
 
 
+def _write_tree(root: ET.Element, path: Path) -> None:
+    ET.indent(root)
+    atomic.write_bytes(path, ET.tostring(root, encoding="utf-8", xml_declaration=True))
+
+
+def lift_free_bodies(xml_path: Path, max_lift: float = 0.06, max_rounds: int = 8,
+                     clearance: float = 1e-3) -> list[str]:
+    """Raise each freejoint body (along -gravity) until it penetrates nothing: meshes
+    rebuilt from points overlap their support by millimetres, and an overlap at the start
+    makes MuJoCo shoot the object away. A body that would rise more than ``max_lift`` sits
+    inside another's convex hull (a bottle in a cabinet: MuJoCo collides meshes as hulls)
+    and stays fixed where it was; returns those bodies' names."""
+    import mujoco
+
+    root = ET.parse(xml_path).getroot()
+    free = {b.get("name"): b for b in root.iter("body") if b.find("freejoint") is not None}
+    if not free:
+        return []
+    gravity = np.array(root.find("option").get("gravity", "0 0 -9.81").split(), float)
+    up = -gravity / (np.linalg.norm(gravity) or 1.0)
+    start = {name: b.get("pos") for name, b in free.items()}
+    lifted = dict.fromkeys(free, 0.0)
+    kept_fixed: list[str] = []
+    for _ in range(max_rounds):
+        model = mujoco.MjModel.from_xml_path(str(xml_path))
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        depth = dict.fromkeys(free, 0.0)
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if c.dist >= -1e-4:
+                continue
+            for geom in (c.geom1, c.geom2):
+                name = model.body(int(model.geom_bodyid[geom])).name
+                if name in depth:
+                    depth[name] = max(depth[name], -float(c.dist))
+        if not any(depth.values()):
+            break
+        for name, d in depth.items():
+            if d <= 0:
+                continue
+            body = free[name]
+            lifted[name] += d + clearance
+            if lifted[name] > max_lift:  # inside another's hull: not free after all
+                body.remove(body.find("freejoint"))
+                body.set("pos", start[name])
+                kept_fixed.append(name)
+                del free[name]
+            else:
+                body.set("pos", fmt_numbers(np.array(body.get("pos").split(), float)
+                                            + up * (d + clearance)))
+        _write_tree(root, xml_path)
+    return kept_fixed
+
+
+def add_scene_actuators(xml_path: Path, kind: str, hz: float) -> None:
+    """``act_<joint>`` actuators on every hinge and slide joint (``actuation_check``)."""
+    import mujoco
+
+    from .actuation_check import add_actuators
+
+    root = ET.parse(xml_path).getroot()
+    add_actuators(root, mujoco.MjModel.from_xml_path(str(xml_path)), kind, hz, "act_")
+    _write_tree(root, xml_path)
+
+
 def _check_loads(xml_path: Path) -> None:
     """Fail the export (leaving nothing) if MuJoCo cannot compile what was written."""
     import mujoco
@@ -349,7 +439,14 @@ class MujocoExporter(Exporter):
 
     def __init__(self, config: MujocoExporterConfig | None = None) -> None:
         self.config = config or MujocoExporterConfig(name="mujoco")
-        self.folder = safe_folder(self.config.folder, "mujoco")
+        c = self.config
+        if c.actuators not in ACTUATOR_KINDS:
+            raise ValueError(f"exporter.mujoco.actuators must be one of {ACTUATOR_KINDS}, "
+                             f"got {c.actuators!r}")
+        if c.actuator_hz <= 0 or c.movable_max_kg < 0 or c.movable_max_extent_m < 0:
+            raise ValueError("exporter.mujoco.actuator_hz must be > 0 and movable_max_kg, "
+                             "movable_max_extent_m >= 0")
+        self.folder = safe_folder(c.folder, "mujoco")
 
     def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
         xml, meshes = build_scene(graph, self.config)
@@ -358,6 +455,10 @@ class MujocoExporter(Exporter):
             for filename, data in meshes.items():
                 atomic.write_bytes(tmp / MESH_DIR / filename, data)
             atomic.write_bytes(tmp / SCENE_FILE, xml)
+            lift_free_bodies(tmp / SCENE_FILE)
+            if self.config.actuators != "none":
+                add_scene_actuators(tmp / SCENE_FILE, self.config.actuators,
+                                    self.config.actuator_hz)
             if self.config.check_load:
                 _check_loads(tmp / SCENE_FILE)
         return [final / SCENE_FILE, *(final / MESH_DIR / f for f in sorted(meshes))]
