@@ -1,15 +1,13 @@
 """First-party exporters: ``json`` (scene_graph.json), ``mujoco`` (an MJCF scene folder),
-``urdf`` (a URDF scene folder; both share ``sim_model``) and ``viewer`` (one offline HTML
-page)."""
+``urdf`` (a URDF scene folder; both share ``sim_model``), ``viewer`` (one offline HTML
+page), ``ply`` (points and Gaussians) and ``glb`` (part meshes)."""
 
 from physgraph_core.hookspecs import hookimpl
 
 
 @hookimpl
 def physgraph_register(registry):
-    from . import json_export, mujoco_mjcf, urdf, viewer
+    from . import glb_export, json_export, mujoco_mjcf, ply_export, urdf, viewer
 
-    json_export.register(registry)
-    mujoco_mjcf.register(registry)
-    urdf.register(registry)
-    viewer.register(registry)
+    for module in (json_export, mujoco_mjcf, urdf, viewer, ply_export, glb_export):
+        module.register(registry)

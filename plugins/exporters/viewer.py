@@ -44,14 +44,13 @@ from physgraph_core.interfaces import Exporter, PluginConfig
 from physgraph_core.point_sets import PointSets, graph_points, load_points
 from physgraph_core.types import Material, ObjectNode, PartNode, SceneGraph
 
+from .colors import PALETTE
+
 FOLDER = "viewer"
 PAGE = "index.html"
 GEOMETRY_FILE = "geometry.npz"
 DIV_ID = "physgraph-viewer"
 
-# Okabe-Ito plus a few: readable on white, distinguishable for most colour vision.
-_PALETTE = ("#E69F00", "#56B4E9", "#009E73", "#D55E00", "#0072B2", "#CC79A7", "#F0E442",
-            "#8C564B", "#7F7F7F", "#17BECF", "#BCBD22", "#9467BD")
 _OBJECT_POINT_COLOR = "#9a9a9a"
 _BOX_COLOR = "#b0b0b0"
 _JOINT_COLORS = {"revolute": "#C00000", "prismatic": "#0040C0"}
@@ -167,7 +166,7 @@ def _material_colors(graph: SceneGraph) -> dict[str, str]:
         for part in obj.parts:
             name = part.material.name
             if name not in colors:
-                colors[name] = _PALETTE[len(colors) % len(_PALETTE)]
+                colors[name] = PALETTE[len(colors) % len(PALETTE)]
     return colors
 
 
