@@ -227,3 +227,52 @@ def test_browser_screenshot_is_not_blank(page: Path, tmp_path) -> None:
     wood = np.array([0xE6, 0x9F, 0x00])  # first material colour: the cabinet's wood
     near = int(np.sum(np.abs(scene.astype(int) - wood).sum(axis=1) < 60))
     assert near > 100, f"only {near} pixels of the wood colour: were the points drawn?"
+
+
+# --- colour toggle and joint sliders --------------------------------------------------------
+
+
+def test_joint_positions_turn_and_slide_the_part_from_its_observed_state() -> None:
+    graph = synthetic.synthetic_graph()
+    door, drawer = graph.objects[0].parts[1], graph.objects[0].parts[2]
+    pts = door.points[:20]
+    steps = viewer.joint_positions(door, pts, 3)  # 0, pi/4, pi/2 about +z through the origin
+    assert [v for v, _ in steps] == pytest.approx([0.0, np.pi / 4, np.pi / 2])
+    np.testing.assert_allclose(steps[0][1], pts)  # observed closed (no state: the lower limit)
+    o = np.asarray(door.joint.origin)
+    quarter = steps[2][1] - o
+    rel = pts - o
+    np.testing.assert_allclose(quarter[:, 0], -rel[:, 1], atol=1e-9)  # +90 deg about z
+    np.testing.assert_allclose(quarter[:, 1], rel[:, 0], atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(quarter, axis=1), np.linalg.norm(rel, axis=1))
+    out = viewer.joint_positions(drawer, drawer.points[:5], 2)[-1][1]
+    np.testing.assert_allclose(out - drawer.points[:5], [[0.0, -0.35, 0.0]] * 5, atol=1e-9)
+
+
+def test_the_figure_has_a_colour_toggle_and_a_slider_per_joint() -> None:
+    fig = viewer.build_figure(synthetic.synthetic_graph())
+    (menu,) = fig.layout.updatemenus
+    assert [b.label for b in menu.buttons] == ["colour by material", "colour by part",
+                                               "colour by object"]
+    by_part = menu.buttons[1].args
+    traces = by_part[1]
+    assert len(set(by_part[0]["marker.color"])) == len(traces)  # every part its own colour
+    assert len(set(menu.buttons[0].args[0]["marker.color"])) == 3  # wood, steel, plastic
+    sliders = fig.layout.sliders
+    assert [s.currentvalue.prefix for s in sliders] == ["cabinet door (revolute): ",
+                                                        "cabinet drawer (prismatic): "]
+    door_trace = sliders[0].steps[0].args[1][0]
+    assert fig.data[door_trace].name == "wood" and len(sliders[0].steps) == 9
+
+
+def test_browser_clicks_every_button_and_slider_step_without_errors(page: Path,
+                                                                    tmp_path) -> None:
+    selftest = tmp_path / "selftest.html"  # the same page, asked to run its self-test
+    selftest.write_text(page.read_text(encoding="utf-8").replace(
+        'if (window.location.hash === "#selftest")', "if (true)"), encoding="utf-8")
+    proc = _run_chromium(selftest, "--dump-dom", tmp=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    body = re.search(r"<body\b[^>]*>", proc.stdout)
+    attrs = dict(re.findall(r'([\w-]+)="([^"]*)"', body.group(0)))
+    assert attrs.get("data-viewer-selftest") == f"ok:{3 + 2 * 9}", attrs
+    assert json.loads(html.unescape(attrs.get("data-viewer-errors", "[]")) or "[]") == []

@@ -4,7 +4,9 @@ Layout: ``<out_dir>/viewer/index.html``, written atomically. The page needs no n
 plotly.js is inlined (``include_plotlyjs=True``), no MathJax, no fonts or tiles. It shows
 
 * left, a 3D scene: each part's points (subsampled evenly to ``max_points_per_part``),
-  coloured by material (one legend entry per material, click to hide); objects whose parts
+  coloured by material (one legend entry per material, click to hide), or by part or by
+  object (buttons), with a slider per joint that moves its part through its range
+  (``joint_positions``); objects whose parts
   carry no points show their Gaussian means instead; every object's AABB as a wireframe;
   joint axes as lines with a cone arrowhead (revolute: the hinge line through the origin,
   arrow in the right-hand-rule direction; prismatic: an arrow from the origin along the
@@ -65,6 +67,8 @@ class ViewerExporterConfig(PluginConfig):
     max_points_per_part: int = 400
     point_size: float = 2.5
     title: str = "PhysGraph scene graph"
+    max_joint_sliders: int = 12  # a slider per joint (the first ones) moves its part
+    slider_steps: int = 9  # positions from the lower to the upper limit
 
 
 # --- text -------------------------------------------------------------------------------
@@ -222,7 +226,7 @@ def build_figure(graph: SceneGraph, config: ViewerExporterConfig | None = None,
     colors = _material_colors(graph)
     fig = make_subplots(rows=1, cols=2, column_widths=[0.62, 0.38], horizontal_spacing=0.03,
                         specs=[[{"type": "scene"}, {"type": "xy"}]],
-                        subplot_titles=("3D: parts by material, joint axes",
+                        subplot_titles=("3D: parts (colour by the buttons), joint axes (move: sliders)",
                                         "graph: objects, relations, parts"))
     shown_legend: set[str] = set()
 
@@ -246,8 +250,13 @@ def build_figure(graph: SceneGraph, config: ViewerExporterConfig | None = None,
             mode="lines", line=dict(color=_BOX_COLOR, width=2), name="object boxes",
             hovertext=box_text, hoverinfo="text", legendgroup="boxes"), row=1, col=1)
 
-    # 3D: points
-    for obj in graph.objects:
+    # 3D: points (colour schemes and movable parts kept for the toggle and the sliders)
+    schemes: dict[str, list] = {"material": [], "part": [], "object": []}
+    names: dict[str, list] = {"material": [], "part": [], "object": []}
+    point_traces: list[int] = []
+    movable: list[tuple[int, ObjectNode, PartNode, np.ndarray]] = []
+    n_parts = 0
+    for o_index, obj in enumerate(graph.objects):
         has_part_points = False
         for part in obj.parts:
             pts = points.parts.get(part.id)
@@ -258,6 +267,16 @@ def build_figure(graph: SceneGraph, config: ViewerExporterConfig | None = None,
                 continue
             has_part_points = True
             mat = part.material.name
+            point_traces.append(len(fig.data))
+            schemes["material"].append(colors[mat])
+            schemes["part"].append(PALETTE[n_parts % len(PALETTE)])
+            schemes["object"].append(PALETTE[o_index % len(PALETTE)])
+            names["material"].append(_e(mat))
+            names["part"].append(f"{_e(obj.label)}: {_e(part.label)}")
+            names["object"].append(_e(obj.label))
+            n_parts += 1
+            if part.joint is not None:
+                movable.append((len(fig.data), obj, part, pts))
             fig.add_trace(go.Scatter3d(
                 x=pts[:, 0], y=pts[:, 1], z=pts[:, 2], mode="markers",
                 marker=dict(size=cfg.point_size, color=colors[mat]),
@@ -383,15 +402,95 @@ def build_figure(graph: SceneGraph, config: ViewerExporterConfig | None = None,
             hovertext=[_object_text(o) for o in objs], hoverinfo="text",
             name="objects", showlegend=False), row=1, col=2)
 
+    _add_colour_toggle(fig, point_traces, schemes, names)
+    n_sliders = _add_joint_sliders(fig, movable, cfg)
+
     fig.update_xaxes(visible=False, row=1, col=2)
     fig.update_yaxes(visible=False, scaleanchor="x", scaleratio=1, row=1, col=2)
     fig.update_scenes(aspectmode="data", xaxis_title="x (m)", yaxis_title="y (m)",
                       zaxis_title="z (m)", camera=dict(eye=dict(x=1.1, y=-1.9, z=1.1)))
     fig.update_layout(title=dict(text=_e(cfg.title)), template="plotly_white",
-                      margin=dict(l=10, r=10, t=60, b=10), hovermode="closest",
+                      margin=dict(l=10, r=10, t=90, b=10 + SLIDER_PX * n_sliders),
+                      hovermode="closest",
                       legend=dict(x=0.0, y=1.0, bgcolor="rgba(255,255,255,0.7)",
                                   itemsizing="constant"))
     return fig
+
+
+SLIDER_PX = 70  # layout height of one joint slider
+
+
+def _add_colour_toggle(fig, traces: list[int], schemes: dict[str, list],
+                       names: dict[str, list]) -> None:
+    """Buttons that recolour the part points by material, part or object (``restyle`` of
+    the point traces' colours, legend names and which of them show in the legend)."""
+    if not traces:
+        return
+    buttons = []
+    for mode in ("material", "part", "object"):
+        seen: set[str] = set()
+        legend = []
+        for name in names[mode]:
+            legend.append(name not in seen)
+            seen.add(name)
+        buttons.append(dict(label=f"colour by {mode}", method="restyle",
+                            args=[{"marker.color": schemes[mode], "name": names[mode],
+                                   "showlegend": legend}, traces]))
+    fig.update_layout(updatemenus=[dict(type="buttons", direction="right", x=0.3, y=1.13,
+                                        xanchor="left", yanchor="top", showactive=True,
+                                        buttons=buttons)])
+
+
+def rotate_about(points: np.ndarray, origin: np.ndarray, axis: np.ndarray,
+                 angle: float) -> np.ndarray:
+    """``points`` turned by ``angle`` (rad, right-hand rule) about the line through
+    ``origin`` along unit ``axis`` (Rodrigues)."""
+    from scipy.spatial.transform import Rotation
+
+    return (points - origin) @ Rotation.from_rotvec(axis * angle).as_matrix().T + origin
+
+
+def joint_positions(part: PartNode, pts: np.ndarray, steps: int
+                    ) -> list[tuple[float, np.ndarray]]:
+    """(joint value, the part's points there) from the lower to the upper limit; the
+    points were observed at the joint's ``state`` (else at its lower limit)."""
+    j = part.joint
+    assert j is not None
+    axis = np.asarray(j.axis, float)
+    axis = axis / np.linalg.norm(axis)
+    origin = np.asarray(j.origin, float)
+    lo, hi = (float(v) for v in j.limits)
+    ref = float(j.state) if j.state is not None and math.isfinite(float(j.state)) else lo
+    out = []
+    for value in np.linspace(lo, hi, max(2, steps)):
+        if j.type == "revolute":
+            moved = rotate_about(pts, origin, axis, value - ref)
+        else:
+            moved = pts + axis * (value - ref)
+        out.append((float(value), moved))
+    return out
+
+
+def _add_joint_sliders(fig, movable: list[tuple[int, ObjectNode, PartNode, np.ndarray]],
+                       cfg: ViewerExporterConfig) -> int:
+    """One slider per joint (up to ``max_joint_sliders``) that moves its part's points
+    about (revolute) or along (prismatic) the joint axis; returns how many."""
+    sliders = []
+    for trace, obj, part, pts in movable[:max(0, int(cfg.max_joint_sliders))]:
+        assert part.joint is not None
+        unit = "rad" if part.joint.type == "revolute" else "m"
+        steps = [dict(label=f"{value:.2f} {unit}", method="restyle",
+                      args=[{"x": [moved[:, 0]], "y": [moved[:, 1]], "z": [moved[:, 2]]},
+                            [trace]])
+                 for value, moved in joint_positions(part, pts, cfg.slider_steps)]
+        sliders.append(dict(active=0, steps=steps, x=0.0, len=0.6, xanchor="left",
+                            y=-0.02, yanchor="top",
+                            pad=dict(t=10 + SLIDER_PX * len(sliders)),
+                            currentvalue=dict(prefix=f"{_e(obj.label)} {_e(part.label)} "
+                                                     f"({_e(part.joint.type)}): ")))
+    if sliders:
+        fig.update_layout(sliders=sliders)
+    return len(sliders)
 
 
 # --- page -------------------------------------------------------------------------------
@@ -431,6 +530,26 @@ try {
 document.body.setAttribute("data-viewer-webgl", gl ? "yes" : "no");
 document.body.setAttribute("data-viewer-errors", JSON.stringify(errs));
 document.body.setAttribute("data-viewer-status", errs.length ? "error" : "ready");
+if (window.location.hash === "#selftest") {
+  // apply every colour button and every slider step as a click would, in order
+  var gd = document.getElementById("physgraph-viewer");
+  var calls = [];
+  (gd.layout.updatemenus || []).forEach(function (m) {
+    m.buttons.forEach(function (b) { calls.push(b.args); });
+  });
+  (gd.layout.sliders || []).forEach(function (s) {
+    s.steps.forEach(function (st) { calls.push(st.args); });
+  });
+  calls.reduce(function (p, args) {
+    return p.then(function () { return Plotly.restyle(gd, args[0], args[1]); });
+  }, Promise.resolve()).then(function () {
+    var e = window.__physgraphViewerErrors || [];
+    document.body.setAttribute("data-viewer-selftest",
+                               (e.length ? "error:" : "ok:") + calls.length);
+  }, function (err) {
+    document.body.setAttribute("data-viewer-selftest", "error:" + err);
+  });
+}
 """
 
 _STYLE = """<style>
