@@ -50,6 +50,19 @@ def graph_points(graph: "SceneGraph") -> PointSets:
     return out
 
 
+GEOMETRY_FILE = "geometry.npz"  # a run folder's point file (RUN_DIR/geometry.npz)
+
+
+def export_points(graph: "SceneGraph", out_dir: Path) -> PointSets:
+    """The points an exporter draws: the graph's own, or, for a graph read back from
+    ``scene_graph.json`` (which carries none), the run folder's ``geometry.npz``."""
+    points = graph_points(graph)
+    geometry = Path(out_dir) / GEOMETRY_FILE
+    empty = not any(len(v) for v in points.parts.values()) and not any(
+        len(v) for v in points.objects.values())
+    return load_points(geometry) if empty and geometry.is_file() else points
+
+
 def save_points(path: Path, points: PointSets) -> Path:
     """Write ``points`` atomically as an uncompressed-deterministic ``.npz``.
 

@@ -98,3 +98,58 @@ def test_an_empty_graph_writes_only_the_indices(tmp_path: Path) -> None:
     assert [p.name for p in _export("ply", SceneGraph(), tmp_path)] == ["index.json"]
     assert [p.name for p in _export("glb", SceneGraph(), tmp_path)] == ["index.json"]
     assert json.loads((tmp_path / "glb" / "index.json").read_text()) == {"nodes": []}
+
+
+# --- rerun ------------------------------------------------------------------------------------
+
+
+def _rrd_rows(path: Path) -> dict[str, dict[str, int]]:
+    """Entity path -> {column: number of values} over the whole recording, read back with
+    rerun's own reader (no viewer)."""
+    chunk = pytest.importorskip("rerun.chunk")
+    out: dict[str, dict[str, int]] = {}
+    for c in chunk.RrdReader(path).stream().to_chunks():
+        batch = c.to_record_batch()
+        cols = out.setdefault(c.entity_path, {})
+        for name in batch.schema.names:
+            if ":" in name:
+                column = batch.column(name)
+                n = sum(len(v) if v is not None else 0 for v in column.to_pylist())
+                cols[name] = cols.get(name, 0) + n
+    return out
+
+
+def test_rerun_recording_reads_back_with_every_part_joint_and_relation(tmp_path: Path) -> None:
+    pytest.importorskip("rerun")
+    graph = synthetic_graph()
+    (rrd,) = _export("rerun", graph, tmp_path)
+    rows = _rrd_rows(rrd)
+    for obj in graph.objects:
+        assert rows[f"/world/objects/{obj.id}/box"]["Boxes3D:half_sizes"] == 1
+        for part in obj.parts:
+            path = f"/world/objects/{obj.id}/parts/{part.id}"
+            if part.points is None:
+                assert path not in rows
+            else:
+                assert rows[path]["Points3D:positions"] == len(part.points)
+    joints = [p for o in graph.objects for p in o.parts if p.joint is not None]
+    assert {k for k in rows if k.startswith("/world/joints/")} == {
+        f"/world/joints/{p.id}" for p in joints}
+    assert rows["/graph"]["GraphNodes:node_ids"] == len(graph.objects)
+    assert rows["/graph"]["GraphEdges:edges"] == len(graph.edges)
+    assert not any(k.startswith("/world/camera") for k in rows)  # no scene named: no frames
+
+
+def test_rerun_recording_of_a_run_has_its_frames_and_poses(small_scene: Path,
+                                                          tmp_path: Path) -> None:
+    pytest.importorskip("rerun")
+    graph = synthetic_graph()
+    graph.provenance["config"] = {"dataset": {"name": "scene", "path": str(small_scene)}}
+    load_registry().create("exporter", {"name": "rerun", "frame_stride": 2}).export(
+        graph, tmp_path)
+    rows = _rrd_rows(tmp_path / "rerun" / "scene.rrd")
+    n = len(range(0, 6, 2))  # the 6-frame scene, every 2nd frame
+    assert rows["/world/camera"]["Transform3D:translation"] == n
+    assert rows["/world/camera"]["Pinhole:image_from_camera"] == n
+    assert len([1 for k in rows["/world/camera/image"] if k.startswith("Image:")]) >= 1
+    assert rows["/world/camera/depth"]["DepthImage:buffer"] == n

@@ -1,6 +1,7 @@
 """The ``ply`` exporter: the graph's points and Gaussians as PLY files common viewers open.
 
-* ``<out>/ply/points.ply``: every part's observed points, coloured by part (the palette
+* ``<out>/ply/points.ply``: every part's observed points (a graph read back from JSON
+  takes them from the run's ``geometry.npz``), coloured by part (the palette
   the viewer uses), with integer vertex properties ``object``, ``part`` and ``material``:
   indices into ``ply/index.json``, which names each (ids, labels, material names);
 * ``<out>/ply/gaussians.ply`` (when the graph carries its map): every object's 3D
@@ -23,6 +24,7 @@ import numpy as np
 
 from physgraph_core import atomic
 from physgraph_core.interfaces import Exporter, PluginConfig
+from physgraph_core.point_sets import PointSets, export_points
 from physgraph_core.types import Gaussians, SceneGraph
 
 from .colors import rgba8
@@ -53,7 +55,8 @@ def _vertices(points: np.ndarray, attributes: dict[str, np.ndarray],
     return cloud
 
 
-def points_cloud(graph: SceneGraph) -> tuple[Any, dict[str, list[dict[str, str]]]]:
+def points_cloud(graph: SceneGraph, points: PointSets
+                 ) -> tuple[Any, dict[str, list[dict[str, str]]]]:
     """Every part's points with their object, part and material indices, and the index."""
     index: dict[str, list[dict[str, str]]] = {"objects": [], "parts": [], "materials": []}
     materials: dict[str, int] = {}
@@ -61,15 +64,16 @@ def points_cloud(graph: SceneGraph) -> tuple[Any, dict[str, list[dict[str, str]]
     for o, obj in enumerate(graph.objects):
         index["objects"].append({"id": obj.id, "label": obj.label})
         for part in obj.parts:
-            if part.points is None or not len(part.points):
+            pts = points.parts.get(part.id)
+            if pts is None or not len(pts):
                 continue
             k = len(index["parts"])
             index["parts"].append({"id": part.id, "label": part.label, "object": obj.id})
             m = materials.setdefault(part.material.name, len(materials))
             if m == len(index["materials"]):
                 index["materials"].append({"name": part.material.name})
-            n = len(part.points)
-            rows.append(np.asarray(part.points, np.float32))
+            n = len(pts)
+            rows.append(np.asarray(pts, np.float32))
             obj_ids.append(np.full(n, o, np.int32))
             part_ids.append(np.full(n, k, np.int32))
             mat_ids.append(np.full(n, m, np.int32))
@@ -122,7 +126,7 @@ class PlyExporter(Exporter):
         self.folder = safe_folder(self.config.folder, "ply")
 
     def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
-        cloud, index = points_cloud(graph)
+        cloud, index = points_cloud(graph, export_points(graph, out_dir))
         splats = gaussians_cloud(graph) if self.config.gaussians else None
         final = Path(out_dir) / self.folder
         written = [INDEX_FILE]

@@ -43,14 +43,13 @@ import numpy as np
 from physgraph_core import atomic
 from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import Exporter, PluginConfig
-from physgraph_core.point_sets import PointSets, graph_points, load_points
+from physgraph_core.point_sets import PointSets, export_points, graph_points
 from physgraph_core.types import Material, ObjectNode, PartNode, SceneGraph
 
 from .colors import PALETTE
 
 FOLDER = "viewer"
 PAGE = "index.html"
-GEOMETRY_FILE = "geometry.npz"
 DIV_ID = "physgraph-viewer"
 
 _OBJECT_POINT_COLOR = "#9a9a9a"
@@ -610,11 +609,6 @@ def render_html(graph: SceneGraph, config: ViewerExporterConfig | None = None,
             f"{len(graph.edges)} relation(s).</p>\n{_table(graph)}\n</body>\n</html>\n")
 
 
-def _has_points(points: PointSets) -> bool:
-    return any(len(v) for v in points.parts.values()) or any(
-        len(v) for v in points.objects.values())
-
-
 class ViewerExporter(Exporter):
     """Writes ``<out_dir>/viewer/index.html``."""
 
@@ -629,11 +623,7 @@ class ViewerExporter(Exporter):
 
     def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
         out_dir = Path(out_dir)
-        points = graph_points(graph)
-        geometry = out_dir / GEOMETRY_FILE
-        if not _has_points(points) and geometry.is_file():
-            points = load_points(geometry)
-        page = render_html(graph, self.config, points)
+        page = render_html(graph, self.config, export_points(graph, out_dir))
         return [atomic.write_text(out_dir / FOLDER / PAGE, page)]
 
 
