@@ -155,3 +155,28 @@ def test_a_small_object_inside_another_hull_stays_fixed(tmp_path: Path) -> None:
     assert "obj_9" not in free and "obj_2" in free
     body = next(b for b in root.iter("body") if b.get("name") == "obj_9")
     assert np.allclose(np.array(body.get("pos").split(), float), (lo + hi) / 2)
+
+
+def test_each_object_loads_alone_in_mujoco_and_as_urdf(tmp_path: Path) -> None:
+    import yourdfpy
+
+    graph = synthetic_graph()
+    _export(graph, tmp_path, actuators="position")
+    load_registry().create("exporter", {"name": "urdf"}, "exporter.urdf").export(graph, tmp_path)
+    scene = mujoco.MjModel.from_xml_path(str(tmp_path / "mujoco" / "scene.xml"))
+    for obj in graph.objects:
+        name = f"obj_{obj.id}"
+        alone = mujoco.MjModel.from_xml_path(str(tmp_path / "mujoco" / "objects" / f"{name}.xml"))
+        bodies = {alone.body(b).name for b in range(1, alone.nbody)}
+        assert name in bodies and not any(b.startswith("obj_") and b != name for b in bodies)
+        joints = sum(p.joint is not None for p in obj.parts)
+        assert alone.nu == joints  # its own actuators
+        assert alone.nmesh >= 1 and alone.body(name).mass[0] == pytest.approx(
+            scene.body(name).mass[0])
+        robot = yourdfpy.URDF.load(str(tmp_path / "urdf" / "objects" / f"{name}.urdf"),
+                                   load_meshes=True, build_collision_scene_graph=False)
+        assert robot.validate() and name in robot.link_map
+        assert len(robot.actuated_joints) == joints
+        urdf = tmp_path / "urdf" / "objects" / f"{name}.urdf"
+        meshes = [m.get("filename") for m in ET.parse(urdf).getroot().iter("mesh")]
+        assert all((urdf.parent / m).resolve().is_file() for m in meshes), meshes

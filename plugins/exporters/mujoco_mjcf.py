@@ -71,6 +71,7 @@ from .sim_model import (  # noqa: F401  (convex_hull, NameTable: re-exported for
 ACTUATOR_KINDS = ("none", "position", "velocity")
 SCENE_FILE = "scene.xml"
 MESH_DIR = "meshes"
+OBJECT_DIR = "objects"  # one MJCF per object, loadable alone
 _FIXED_RGBA = "0.7 0.7 0.7 1"
 _PART_RGBA = ("0.85 0.45 0.2 1", "0.25 0.55 0.85 1", "0.35 0.7 0.35 1", "0.75 0.35 0.75 1")
 
@@ -194,11 +195,12 @@ def full_inertia(inertia: np.ndarray) -> str:
 class SceneBuilder:
     """Accumulates the MJCF tree and the mesh files it references."""
 
-    def __init__(self, config: MujocoExporterConfig) -> None:
+    def __init__(self, config: MujocoExporterConfig, name: str = "physgraph_scene",
+                 meshdir: str = MESH_DIR) -> None:
         self.config = config
         self.meshes: dict[str, bytes] = {}  # file name in meshes/ -> STL bytes
-        self.root = ET.Element("mujoco", model="physgraph_scene")
-        ET.SubElement(self.root, "compiler", angle="radian", meshdir=MESH_DIR,
+        self.root = ET.Element("mujoco", model=name)
+        ET.SubElement(self.root, "compiler", angle="radian", meshdir=meshdir,
                       inertiafromgeom="false")
         self.option = ET.SubElement(self.root, "option", timestep=repr(float(config.timestep)))
         self.custom = ET.SubElement(self.root, "custom")
@@ -349,13 +351,32 @@ class SceneBuilder:
         return ET.tostring(self.root, encoding="utf-8", xml_declaration=True)
 
 
-def build_scene(graph: SceneGraph, config: MujocoExporterConfig) -> tuple[bytes, dict[str, bytes]]:
+def build_scene(graph: SceneGraph, config: MujocoExporterConfig,
+                models: list[ObjectModel] | None = None) -> tuple[bytes, dict[str, bytes]]:
     """The MJCF text and the mesh files (``meshes/<name>.stl``) for ``graph``."""
     builder = SceneBuilder(config)
-    for model in build_models(graph, config):
+    for model in build_models(graph, config) if models is None else models:
         builder.add_object(model)
     builder.add_environment(graph)
     return builder.xml_bytes(), builder.meshes
+
+
+def object_scene(graph: SceneGraph, model: ObjectModel, config: MujocoExporterConfig) -> bytes:
+    """One object alone (``objects/<name>.xml``: its bodies, a floor under it, the light;
+    meshes from the scene's ``../meshes``), so a robot can load just the cabinet."""
+    builder = SceneBuilder(config, name=model.name, meshdir=f"../{MESH_DIR}")
+    builder.add_object(model)
+    builder.add_environment(SceneGraph([model.obj], provenance=graph.provenance))
+    return builder.xml_bytes()
+
+
+def _finish(xml_path: Path, config: MujocoExporterConfig) -> None:
+    """Free bodies lifted clear, actuators added, the file loaded once by MuJoCo."""
+    lift_free_bodies(xml_path)
+    if config.actuators != "none":
+        add_scene_actuators(xml_path, config.actuators, config.actuator_hz)
+    if config.check_load:
+        _check_loads(xml_path)
 
 
 def _write_tree(root: ET.Element, path: Path) -> None:
@@ -449,19 +470,19 @@ class MujocoExporter(Exporter):
         self.folder = safe_folder(c.folder, "mujoco")
 
     def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
-        xml, meshes = build_scene(graph, self.config)
+        models = build_models(graph, self.config)
+        xml, meshes = build_scene(graph, self.config, models)
+        objects = {f"{OBJECT_DIR}/{m.name}.xml": object_scene(graph, m, self.config)
+                   for m in models}
         final = Path(out_dir) / self.folder
         with atomic.atomic_dir(final) as tmp:
             for filename, data in meshes.items():
                 atomic.write_bytes(tmp / MESH_DIR / filename, data)
-            atomic.write_bytes(tmp / SCENE_FILE, xml)
-            lift_free_bodies(tmp / SCENE_FILE)
-            if self.config.actuators != "none":
-                add_scene_actuators(tmp / SCENE_FILE, self.config.actuators,
-                                    self.config.actuator_hz)
-            if self.config.check_load:
-                _check_loads(tmp / SCENE_FILE)
-        return [final / SCENE_FILE, *(final / MESH_DIR / f for f in sorted(meshes))]
+            for rel, data in {SCENE_FILE: xml, **objects}.items():
+                atomic.write_bytes(tmp / rel, data)
+                _finish(tmp / rel, self.config)
+        return [final / SCENE_FILE, *(final / rel for rel in objects),
+                *(final / MESH_DIR / f for f in sorted(meshes))]
 
 
 def register(registry) -> None:

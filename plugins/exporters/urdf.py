@@ -45,6 +45,7 @@ from .sim_model import ObjectModel, PartModel, fmt_numbers, safe_folder
 URDF_FILE = "scene.urdf"
 NAMES_FILE = "names.json"
 MESH_DIR = "meshes"
+OBJECT_DIR = "objects"  # one URDF per object, loadable alone
 
 
 @dataclass
@@ -70,11 +71,13 @@ def _rotation_rpy(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 class UrdfBuilder:
-    def __init__(self, config: UrdfExporterConfig) -> None:
+    def __init__(self, config: UrdfExporterConfig, name: str = "physgraph_scene",
+                 mesh_dir: str = MESH_DIR) -> None:
         self.config = config
+        self.mesh_dir = mesh_dir  # as the URDF file sees the meshes folder
         self.meshes: dict[str, bytes] = {}
         self.names: dict[str, dict[str, str]] = {}
-        self.robot = ET.Element("robot", name="physgraph_scene")
+        self.robot = ET.Element("robot", name=name)
         ET.SubElement(self.robot, "link", name="world")
 
     def _geometry(self, parent: ET.Element, part: PartModel, frame: np.ndarray) -> None:
@@ -88,7 +91,7 @@ class UrdfBuilder:
             else:
                 ET.SubElement(el, "origin", xyz="0 0 0", rpy="0 0 0")
                 geom = ET.SubElement(el, "geometry")
-                ET.SubElement(geom, "mesh", filename=f"{MESH_DIR}/{part.name}.stl")
+                ET.SubElement(geom, "mesh", filename=f"{self.mesh_dir}/{part.name}.stl")
         if shape.mesh is not None:
             mesh = shape.mesh.copy()
             mesh.apply_translation(-frame)
@@ -159,13 +162,21 @@ class UrdfBuilder:
         return ET.tostring(self.robot, encoding="utf-8", xml_declaration=True)
 
 
-def build_urdf(graph: SceneGraph, config: UrdfExporterConfig
+def build_urdf(graph: SceneGraph, config: UrdfExporterConfig,
+               models: list[ObjectModel] | None = None
                ) -> tuple[bytes, dict[str, bytes], dict[str, dict[str, str]]]:
     """The URDF text, the mesh files (``meshes/<name>.stl``) and the name table."""
     builder = UrdfBuilder(config)
-    for model in build_models(graph, config):
+    for model in build_models(graph, config) if models is None else models:
         builder.add_object(model)
     return builder.xml_bytes(), builder.meshes, builder.names
+
+
+def object_urdf(model: ObjectModel, config: UrdfExporterConfig) -> bytes:
+    """One object alone (``objects/<name>.urdf``, meshes from ``../meshes``)."""
+    builder = UrdfBuilder(config, name=model.name, mesh_dir=f"../{MESH_DIR}")
+    builder.add_object(model)
+    return builder.xml_bytes()
 
 
 def _check_loads(path: Path) -> None:
@@ -188,16 +199,19 @@ class UrdfExporter(Exporter):
         self.folder = safe_folder(self.config.folder, "urdf")
 
     def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
-        xml, meshes, names = build_urdf(graph, self.config)
+        models = build_models(graph, self.config)
+        xml, meshes, names = build_urdf(graph, self.config, models)
+        objects = {f"{OBJECT_DIR}/{m.name}.urdf": object_urdf(m, self.config) for m in models}
         final = Path(out_dir) / self.folder
         with atomic.atomic_dir(final) as tmp:
             for filename, data in meshes.items():
                 atomic.write_bytes(tmp / MESH_DIR / filename, data)
-            atomic.write_bytes(tmp / URDF_FILE, xml)
             atomic.write_text(tmp / NAMES_FILE, json.dumps(names, indent=2) + "\n")
-            if self.config.check_load:
-                _check_loads(tmp / URDF_FILE)
-        return [final / URDF_FILE, final / NAMES_FILE,
+            for rel, data in {URDF_FILE: xml, **objects}.items():
+                atomic.write_bytes(tmp / rel, data)
+                if self.config.check_load:
+                    _check_loads(tmp / rel)
+        return [final / URDF_FILE, final / NAMES_FILE, *(final / rel for rel in objects),
                 *(final / MESH_DIR / f for f in sorted(meshes))]
 
 
