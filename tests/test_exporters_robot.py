@@ -180,3 +180,57 @@ def test_each_object_loads_alone_in_mujoco_and_as_urdf(tmp_path: Path) -> None:
         urdf = tmp_path / "urdf" / "objects" / f"{name}.urdf"
         meshes = [m.get("filename") for m in ET.parse(urdf).getroot().iter("mesh")]
         assert all((urdf.parent / m).resolve().is_file() for m in meshes), meshes
+
+
+def _open_box_graph() -> SceneGraph:
+    """A 30 kg shelf: points on five faces of a 0.6 x 0.4 x 0.6 m box, open at the front."""
+    from physgraph_core.types import AABB, ObjectNode, PartNode
+
+    rng = np.random.default_rng(0)
+    lo, hi = np.array([0.0, 0.0, 0.0]), np.array([0.6, 0.4, 0.6])
+    faces = []
+    for axis in range(3):
+        for side in (lo[axis], hi[axis]):
+            if axis == 1 and side == lo[1]:
+                continue  # the open front
+            pts = rng.uniform(lo, hi, (1500, 3))
+            pts[:, axis] = side
+            faces.append(pts)
+    wood = synthetic_graph().objects[0].parts[0].material
+    body = PartNode("shelf/body", "body", None, wood, points=np.concatenate(faces))
+    return SceneGraph([ObjectNode("shelf", "shelf", AABB(lo, hi), 30.0, parts=[body])],
+                      provenance={"up": [0.0, 0.0, 1.0]})
+
+
+def _contacts_of_a_ball_in_the_cavity(xml: Path) -> int:
+    root = ET.parse(xml).getroot()
+    ball = ET.SubElement(root.find("worldbody"), "body", name="ball", pos="0.3 0.2 0.3")
+    ET.SubElement(ball, "freejoint")
+    ET.SubElement(ball, "inertial", pos="0 0 0", mass="0.05", diaginertia="2e-5 2e-5 2e-5")
+    ET.SubElement(ball, "geom", type="sphere", size="0.03")
+    probe = xml.with_name("probe.xml")
+    probe.write_bytes(ET.tostring(root))
+    model = mujoco.MjModel.from_xml_path(str(probe))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    ball_id = model.body("ball").id
+    return sum(1 for i in range(data.ncon)
+               if ball_id in (model.geom_bodyid[data.contact[i].geom1],
+                              model.geom_bodyid[data.contact[i].geom2]))
+
+
+@pytest.mark.slow
+def test_convex_decomposition_keeps_a_cavity_hollow(tmp_path: Path) -> None:
+    pytest.importorskip("vhacdx")
+    graph = _open_box_graph()
+    hull = _export(graph, tmp_path / "hull")
+    assert _contacts_of_a_ball_in_the_cavity(hull) > 0  # MuJoCo's hull fills the shelf
+    parts = _export(graph, tmp_path / "vhacd", collision="vhacd", vhacd_max_hulls=12)
+    assert _contacts_of_a_ball_in_the_cavity(parts) == 0  # the pieces leave it empty
+    root = ET.parse(parts).getroot()
+    notes = {t.get("name"): t.get("data") for t in root.iter("text")}
+    assert notes["collision:scene"] == "vhacd maxConvexHulls=12"
+    n_pieces = int(notes["collision:part_shelf_body"].split(":")[1])
+    assert 2 <= n_pieces <= 12
+    visual = root.find(".//geom[@name='part_shelf_body']")
+    assert visual.get("contype") == "0" and visual.get("conaffinity") == "0"

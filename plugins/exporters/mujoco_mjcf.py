@@ -54,6 +54,7 @@ import numpy as np
 
 from physgraph_core import atomic
 from physgraph_core.interfaces import Exporter, PluginConfig
+from physgraph_core.optional import require
 from physgraph_core.types import Material, SceneGraph
 
 from .sim_model import (  # noqa: F401  (convex_hull, NameTable: re-exported for callers)
@@ -69,6 +70,7 @@ from .sim_model import (  # noqa: F401  (convex_hull, NameTable: re-exported for
 )
 
 ACTUATOR_KINDS = ("none", "position", "velocity")
+COLLISION_METHODS = ("hull", "vhacd")
 SCENE_FILE = "scene.xml"
 MESH_DIR = "meshes"
 OBJECT_DIR = "objects"  # one MJCF per object, loadable alone
@@ -95,6 +97,9 @@ class MujocoExporterConfig(PluginConfig):
     movable_max_extent_m: float = 0.6  # ... get a freejoint; 0 = every object is fixed
     actuators: str = "none"  # none | position | velocity: one actuator per joint
     actuator_hz: float = 2.0  # the actuators' (critically damped) response frequency
+    collision: str = "hull"  # hull: MuJoCo collides each part mesh as its hull; vhacd:
+    #                          a convex decomposition per part (hollow shells stay hollow)
+    vhacd_max_hulls: int = 16  # at most this many convex pieces per part
 
 
 def mesh_settings(config) -> MeshSettings:
@@ -196,8 +201,9 @@ class SceneBuilder:
     """Accumulates the MJCF tree and the mesh files it references."""
 
     def __init__(self, config: MujocoExporterConfig, name: str = "physgraph_scene",
-                 meshdir: str = MESH_DIR) -> None:
+                 meshdir: str = MESH_DIR, pieces: dict[str, list] | None = None) -> None:
         self.config = config
+        self.pieces = pieces or {}  # part name -> convex collision pieces (collision=vhacd)
         self.meshes: dict[str, bytes] = {}  # file name in meshes/ -> STL bytes
         self.root = ET.Element("mujoco", model=name)
         ET.SubElement(self.root, "compiler", angle="radian", meshdir=meshdir,
@@ -224,15 +230,28 @@ class SceneBuilder:
         shape: PartShape = part.shape
         self.note(part.name, shape=shape.kind)
         if shape.mesh is not None:
-            mesh = shape.mesh.copy()
-            mesh.apply_translation(-frame)
-            filename = f"{part.name}.stl"
-            self.meshes[filename] = mesh.export(file_type="stl")
-            ET.SubElement(self.asset, "mesh", name=part.name, file=filename)
-            ET.SubElement(body, "geom", type="mesh", mesh=part.name, **attrs)
+            self._mesh_asset(part.name, shape.mesh, frame)
+            pieces = self.pieces.get(part.name)
+            if pieces:  # the visual mesh collides with nothing; its convex pieces do
+                ET.SubElement(body, "geom", type="mesh", mesh=part.name, rgba=rgba,
+                              name=part.name, contype="0", conaffinity="0", group="1")
+                self.note(part.name, collision=f"vhacd:{len(pieces)}")
+                for k, piece in enumerate(pieces):
+                    name = f"{part.name}_c{k}"
+                    self._mesh_asset(name, piece, frame)
+                    ET.SubElement(body, "geom", type="mesh", mesh=name, group="3",
+                                  **{**attrs, "name": name, "rgba": "0.5 0.5 0.5 0"})
+            else:
+                ET.SubElement(body, "geom", type="mesh", mesh=part.name, **attrs)
         else:
             ET.SubElement(body, "geom", type="box", pos=fmt_numbers(shape.box_center - frame),
                           size=fmt_numbers(shape.box_half), **attrs)
+
+    def _mesh_asset(self, name: str, mesh, frame: np.ndarray) -> None:
+        local = mesh.copy()
+        local.apply_translation(-frame)
+        self.meshes[f"{name}.stl"] = local.export(file_type="stl")
+        ET.SubElement(self.asset, "mesh", name=name, file=f"{name}.stl")
 
     def add_inertial(self, body: ET.Element, model: ObjectModel, name: str,
                      frame: np.ndarray) -> None:
@@ -351,20 +370,45 @@ class SceneBuilder:
         return ET.tostring(self.root, encoding="utf-8", xml_declaration=True)
 
 
+def collision_pieces(models: list[ObjectModel], config: MujocoExporterConfig
+                     ) -> dict[str, list]:
+    """Part name -> its convex collision pieces (``collision=vhacd``: V-HACD through
+    trimesh and vhacdx, at most ``vhacd_max_hulls`` each); empty for ``hull``."""
+    if config.collision != "vhacd":
+        return {}
+    import trimesh
+
+    require("vhacdx", "exporter.mujoco.collision=vhacd")
+    out = {}
+    for model in models:
+        for part in model.parts:
+            if part.shape.mesh is None:
+                continue
+            hulls = trimesh.decomposition.convex_decomposition(
+                part.shape.mesh, maxConvexHulls=int(config.vhacd_max_hulls))
+            hulls = hulls if isinstance(hulls, list) else [hulls]
+            out[part.name] = [trimesh.Trimesh(h["vertices"], h["faces"]) for h in hulls]
+    return out
+
+
 def build_scene(graph: SceneGraph, config: MujocoExporterConfig,
-                models: list[ObjectModel] | None = None) -> tuple[bytes, dict[str, bytes]]:
+                models: list[ObjectModel] | None = None,
+                pieces: dict[str, list] | None = None) -> tuple[bytes, dict[str, bytes]]:
     """The MJCF text and the mesh files (``meshes/<name>.stl``) for ``graph``."""
-    builder = SceneBuilder(config)
+    builder = SceneBuilder(config, pieces=pieces)
+    if config.collision != "hull":  # what the collision set was made with, in the file
+        builder.note("scene", collision=f"vhacd maxConvexHulls={config.vhacd_max_hulls}")
     for model in build_models(graph, config) if models is None else models:
         builder.add_object(model)
     builder.add_environment(graph)
     return builder.xml_bytes(), builder.meshes
 
 
-def object_scene(graph: SceneGraph, model: ObjectModel, config: MujocoExporterConfig) -> bytes:
+def object_scene(graph: SceneGraph, model: ObjectModel, config: MujocoExporterConfig,
+                 pieces: dict[str, list] | None = None) -> bytes:
     """One object alone (``objects/<name>.xml``: its bodies, a floor under it, the light;
     meshes from the scene's ``../meshes``), so a robot can load just the cabinet."""
-    builder = SceneBuilder(config, name=model.name, meshdir=f"../{MESH_DIR}")
+    builder = SceneBuilder(config, name=model.name, meshdir=f"../{MESH_DIR}", pieces=pieces)
     builder.add_object(model)
     builder.add_environment(SceneGraph([model.obj], provenance=graph.provenance))
     return builder.xml_bytes()
@@ -464,6 +508,11 @@ class MujocoExporter(Exporter):
         if c.actuators not in ACTUATOR_KINDS:
             raise ValueError(f"exporter.mujoco.actuators must be one of {ACTUATOR_KINDS}, "
                              f"got {c.actuators!r}")
+        if c.collision not in COLLISION_METHODS:
+            raise ValueError(f"exporter.mujoco.collision must be one of {COLLISION_METHODS}, "
+                             f"got {c.collision!r}")
+        if c.vhacd_max_hulls < 1:
+            raise ValueError("exporter.mujoco.vhacd_max_hulls must be >= 1")
         if c.actuator_hz <= 0 or c.movable_max_kg < 0 or c.movable_max_extent_m < 0:
             raise ValueError("exporter.mujoco.actuator_hz must be > 0 and movable_max_kg, "
                              "movable_max_extent_m >= 0")
@@ -471,8 +520,9 @@ class MujocoExporter(Exporter):
 
     def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
         models = build_models(graph, self.config)
-        xml, meshes = build_scene(graph, self.config, models)
-        objects = {f"{OBJECT_DIR}/{m.name}.xml": object_scene(graph, m, self.config)
+        pieces = collision_pieces(models, self.config)
+        xml, meshes = build_scene(graph, self.config, models, pieces)
+        objects = {f"{OBJECT_DIR}/{m.name}.xml": object_scene(graph, m, self.config, pieces)
                    for m in models}
         final = Path(out_dir) / self.folder
         with atomic.atomic_dir(final) as tmp:
