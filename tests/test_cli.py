@@ -41,7 +41,9 @@ def test_demo_end_to_end_finds_drawer_and_door(tmp_path: Path) -> None:
     assert metrics["articulation"]["n_type_correct"] == 2
     assert (run / ".hydra" / "config.yaml").exists()
     model = mujoco.MjModel.from_xml_path(str(run / "mujoco" / "scene.xml"))
-    assert model.njnt == 2
+    kinds = [int(t) for t in model.jnt_type]
+    assert kinds.count(int(mujoco.mjtJoint.mjJNT_FREE)) >= 1  # the mug can be picked up
+    assert len(kinds) - kinds.count(int(mujoco.mjtJoint.mjJNT_FREE)) == 2
     assert "outputs in" in res.stdout
     # PhysGraph's messages in the run log; other libraries' INFO lines and bars nowhere
     log = (run / "physgraph.log").read_text()
