@@ -234,3 +234,57 @@ def test_convex_decomposition_keeps_a_cavity_hollow(tmp_path: Path) -> None:
     assert 2 <= n_pieces <= 12
     visual = root.find(".//geom[@name='part_shelf_body']")
     assert visual.get("contype") == "0" and visual.get("conaffinity") == "0"
+
+
+def _cabinet_with_a_drawer() -> SceneGraph:
+    """The open-front shelf of ``_open_box_graph`` with a drawer front closing it: a
+    panel 2 cm thick that slides out along -y by up to 0.3 m."""
+    import dataclasses
+
+    from physgraph_core.types import Joint
+
+    graph = _open_box_graph()
+    shelf = graph.objects[0]
+    rng = np.random.default_rng(1)
+    lo, hi = np.array([0.05, -0.02, 0.1]), np.array([0.55, 0.0, 0.5])
+    panel = rng.uniform(lo, hi, (1200, 3))
+    panel[:, 1] = np.where(rng.random(1200) < 0.5, lo[1], hi[1])
+    drawer = dataclasses.replace(
+        shelf.parts[0], id="shelf/drawer", label="drawer", points=panel,
+        joint=Joint("prismatic", np.array([0.0, -1.0, 0.0]), np.array([0.3, -0.01, 0.3]),
+                    (0.0, 0.3)))
+    graph.objects[0] = dataclasses.replace(shelf, parts=[*shelf.parts, drawer])
+    return graph
+
+
+@pytest.mark.slow
+def test_a_box_in_the_drawer_rides_along_when_the_drawer_is_pulled(tmp_path: Path) -> None:
+    pytest.importorskip("vhacdx")
+    xml = _export(_cabinet_with_a_drawer(), tmp_path, actuators="position", collision="vhacd")
+    root = ET.parse(xml).getroot()
+    names = {g.get("name") for g in root.iter("geom")}
+    assert {f"part_shelf_drawer_{w}" for w in ("bottom", "side_a", "side_b", "back")} <= names
+    # a 4 cm box on the drawer's bottom (its top face is at z = 0.12)
+    box = ET.SubElement(root.find("worldbody"), "body", name="parcel", pos="0.3 0.15 0.142")
+    ET.SubElement(box, "freejoint")
+    ET.SubElement(box, "inertial", pos="0 0 0", mass="0.1", diaginertia="3e-5 3e-5 3e-5")
+    ET.SubElement(box, "geom", type="box", size="0.02 0.02 0.02", friction="1 0.005 0.0001")
+    probe = xml.with_name("parcel.xml")
+    probe.write_bytes(ET.tostring(root))
+    model = mujoco.MjModel.from_xml_path(str(probe))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    parcel = model.body("parcel").id
+    start = data.xpos[parcel].copy()
+    for _ in range(int(0.5 / model.opt.timestep)):  # settle on the bottom
+        mujoco.mj_step(model, data)
+    settled = data.xpos[parcel].copy()
+    assert np.linalg.norm(settled - start) < 0.01
+    act = model.actuator("act_part_shelf_drawer").id
+    ramp = int(3.0 / model.opt.timestep)  # pulled smoothly, as a gripper would: 0.1 m/s
+    for k in range(ramp + int(1.0 / model.opt.timestep)):
+        data.ctrl[act] = 0.3 * min(1.0, k / ramp)
+        mujoco.mj_step(model, data)
+    moved = data.xpos[parcel] - settled
+    assert moved[1] == pytest.approx(-0.3, abs=0.03)  # it came out with the drawer
+    assert abs(moved[0]) < 0.02 and abs(moved[2]) < 0.01  # on its bottom, not tipped out

@@ -57,6 +57,7 @@ from physgraph_core.interfaces import Exporter, PluginConfig
 from physgraph_core.optional import require
 from physgraph_core.types import Material, SceneGraph
 
+from .drawer_walls import drawer_walls
 from .sim_model import (  # noqa: F401  (convex_hull, NameTable: re-exported for callers)
     MeshSettings,
     NameTable,
@@ -100,6 +101,7 @@ class MujocoExporterConfig(PluginConfig):
     collision: str = "hull"  # hull: MuJoCo collides each part mesh as its hull; vhacd:
     #                          a convex decomposition per part (hollow shells stay hollow)
     vhacd_max_hulls: int = 16  # at most this many convex pieces per part
+    drawer_walls: bool = True  # a drawer's unseen box behind its front, from its travel
 
 
 def mesh_settings(config) -> MeshSettings:
@@ -204,6 +206,7 @@ class SceneBuilder:
                  meshdir: str = MESH_DIR, pieces: dict[str, list] | None = None) -> None:
         self.config = config
         self.pieces = pieces or {}  # part name -> convex collision pieces (collision=vhacd)
+        self.up = np.array([0.0, 0.0, 1.0])  # set from the graph by build_scene
         self.meshes: dict[str, bytes] = {}  # file name in meshes/ -> STL bytes
         self.root = ET.Element("mujoco", model=name)
         ET.SubElement(self.root, "compiler", angle="radian", meshdir=meshdir,
@@ -246,6 +249,22 @@ class SceneBuilder:
         else:
             ET.SubElement(body, "geom", type="box", pos=fmt_numbers(shape.box_center - frame),
                           size=fmt_numbers(shape.box_half), **attrs)
+
+    def add_drawer_walls(self, body: ET.Element, model: ObjectModel, part: PartModel,
+                         frame: np.ndarray) -> None:
+        """Collision boxes for the drawer body behind a drawer's front (``drawer_walls``)."""
+        if not self.config.drawer_walls:
+            return
+        node = next((p for p in model.obj.parts if p.id == part.raw_id), None)
+        walls = drawer_walls(node, self.up) if node is not None else []
+        attrs = contact_params(part.material) if part.material is not None else {}
+        for w in walls:
+            ET.SubElement(body, "geom", name=f"{part.name}_{w.name}", type="box", group="3",
+                          pos=fmt_numbers(w.center - frame), size=fmt_numbers(w.half),
+                          xyaxes=fmt_numbers([*w.x_axis, *w.y_axis]),
+                          rgba="0.5 0.5 0.5 0.3", **attrs)
+        if walls:
+            self.note(part.name, walls=str(len(walls)))
 
     def _mesh_asset(self, name: str, mesh, frame: np.ndarray) -> None:
         local = mesh.copy()
@@ -309,6 +328,8 @@ class SceneBuilder:
                     noted.add(part.name)
                 self.add_geom(el, part, body.frame, rgba)
                 self._grow_bounds(body.name, part.shape, id(model), body.joint is not None)
+                if body.joint is not None and part.raw_id == body.raw_id:
+                    self.add_drawer_walls(el, model, part, body.frame)
         for a, b in itertools.combinations([b.name for b in model.bodies], 2):
             ET.SubElement(self.contact, "exclude", body1=a, body2=b)
 
@@ -396,6 +417,7 @@ def build_scene(graph: SceneGraph, config: MujocoExporterConfig,
                 pieces: dict[str, list] | None = None) -> tuple[bytes, dict[str, bytes]]:
     """The MJCF text and the mesh files (``meshes/<name>.stl``) for ``graph``."""
     builder = SceneBuilder(config, pieces=pieces)
+    builder.up = world_up(config, graph)
     if config.collision != "hull":  # what the collision set was made with, in the file
         builder.note("scene", collision=f"vhacd maxConvexHulls={config.vhacd_max_hulls}")
     for model in build_models(graph, config) if models is None else models:
@@ -409,6 +431,7 @@ def object_scene(graph: SceneGraph, model: ObjectModel, config: MujocoExporterCo
     """One object alone (``objects/<name>.xml``: its bodies, a floor under it, the light;
     meshes from the scene's ``../meshes``), so a robot can load just the cabinet."""
     builder = SceneBuilder(config, name=model.name, meshdir=f"../{MESH_DIR}", pieces=pieces)
+    builder.up = world_up(config, graph)
     builder.add_object(model)
     builder.add_environment(SceneGraph([model.obj], provenance=graph.provenance))
     return builder.xml_bytes()
