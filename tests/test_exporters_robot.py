@@ -140,7 +140,7 @@ def test_a_small_object_inside_another_hull_stays_fixed(tmp_path: Path) -> None:
     the cabinet's hull; lifting it out would put it on the roof, so it stays fixed."""
     import dataclasses
 
-    from physgraph_core.types import AABB, ObjectNode, PartNode
+    from physgraph_core.types import AABB, ObjectNode
 
     graph = synthetic_graph()
     cabinet_body = graph.objects[0].parts[0]
@@ -202,17 +202,25 @@ def _open_box_graph() -> SceneGraph:
                       provenance={"up": [0.0, 0.0, 1.0]})
 
 
-def _contacts_of_a_ball_in_the_cavity(xml: Path) -> int:
+def _with_a_free_probe(xml: Path, name: str, pos: str, mass: float, **geom: str):
+    """The exported scene plus a free body ``name`` (one geom), compiled, at rest."""
     root = ET.parse(xml).getroot()
-    ball = ET.SubElement(root.find("worldbody"), "body", name="ball", pos="0.3 0.2 0.3")
-    ET.SubElement(ball, "freejoint")
-    ET.SubElement(ball, "inertial", pos="0 0 0", mass="0.05", diaginertia="2e-5 2e-5 2e-5")
-    ET.SubElement(ball, "geom", type="sphere", size="0.03")
-    probe = xml.with_name("probe.xml")
+    body = ET.SubElement(root.find("worldbody"), "body", name=name, pos=pos)
+    ET.SubElement(body, "freejoint")
+    ET.SubElement(body, "inertial", pos="0 0 0", mass=repr(mass),
+                  diaginertia=" ".join([repr(mass * 4e-4)] * 3))
+    ET.SubElement(body, "geom", **geom)
+    probe = xml.with_name(f"{name}.xml")
     probe.write_bytes(ET.tostring(root))
     model = mujoco.MjModel.from_xml_path(str(probe))
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _contacts_of_a_ball_in_the_cavity(xml: Path) -> int:
+    model, data = _with_a_free_probe(xml, "ball", "0.3 0.2 0.3", 0.05, type="sphere",
+                                     size="0.03")
     ball_id = model.body("ball").id
     return sum(1 for i in range(data.ncon)
                if ball_id in (model.geom_bodyid[data.contact[i].geom1],
@@ -265,15 +273,8 @@ def test_a_box_in_the_drawer_rides_along_when_the_drawer_is_pulled(tmp_path: Pat
     names = {g.get("name") for g in root.iter("geom")}
     assert {f"part_shelf_drawer_{w}" for w in ("bottom", "side_a", "side_b", "back")} <= names
     # a 4 cm box on the drawer's bottom (its top face is at z = 0.12)
-    box = ET.SubElement(root.find("worldbody"), "body", name="parcel", pos="0.3 0.15 0.142")
-    ET.SubElement(box, "freejoint")
-    ET.SubElement(box, "inertial", pos="0 0 0", mass="0.1", diaginertia="3e-5 3e-5 3e-5")
-    ET.SubElement(box, "geom", type="box", size="0.02 0.02 0.02", friction="1 0.005 0.0001")
-    probe = xml.with_name("parcel.xml")
-    probe.write_bytes(ET.tostring(root))
-    model = mujoco.MjModel.from_xml_path(str(probe))
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
+    model, data = _with_a_free_probe(xml, "parcel", "0.3 0.15 0.142", 0.1, type="box",
+                                     size="0.02 0.02 0.02", friction="1 0.005 0.0001")
     parcel = model.body("parcel").id
     start = data.xpos[parcel].copy()
     for _ in range(int(0.5 / model.opt.timestep)):  # settle on the bottom
