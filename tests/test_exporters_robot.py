@@ -289,3 +289,15 @@ def test_a_box_in_the_drawer_rides_along_when_the_drawer_is_pulled(tmp_path: Pat
     moved = data.xpos[parcel] - settled
     assert moved[1] == pytest.approx(-0.3, abs=0.03)  # it came out with the drawer
     assert abs(moved[0]) < 0.02 and abs(moved[2]) < 0.01  # on its bottom, not tipped out
+
+
+def test_an_object_with_nothing_under_it_stays_fixed(tmp_path: Path) -> None:
+    """The box of the synthetic scene, its table taken away: it would fall, so it is not
+    made free (its support was not mapped), and it stays where the graph put it."""
+    graph = synthetic_graph()
+    box = graph.objects[2]
+    graph = SceneGraph([graph.objects[0], box], provenance=graph.provenance)
+    root = ET.parse(_export(graph, tmp_path)).getroot()
+    body = next(b for b in root.iter("body") if b.get("name") == "obj_2")
+    assert body.find("freejoint") is None
+    assert np.allclose(np.array(body.get("pos").split(), float), box.aabb.center)

@@ -14,8 +14,9 @@ are the scene graph's):
   ``movable_max_extent_m``: a mug, a book) gets a ``freejoint`` (``<body>_free``) so a
   robot can pick it up, and is lifted out of whatever it interpenetrates at the start (the
   reconstructed meshes of a mug and the table under it overlap by millimetres), or stays
-  fixed if it sits deep inside another's hull (``lift_free_bodies``); a floor plane under
-  the lowest box and a light;
+  fixed if it sits deep inside another's hull (``lift_free_bodies``) or does not rest
+  where it is (it moves over 1 cm in 1 s of simulation: its support was not mapped,
+  ``fix_unsupported_bodies``); a floor plane under the lowest box and a light;
 * fixed parts are geoms of that body (or of the articulated part they are attached to by a
   part edge); each articulated part is a child body (``part_<id>``) whose frame sits at the
   joint origin (body ``pos`` = the origin in the parent body's frame, joint ``pos`` = 0),
@@ -437,9 +438,40 @@ def object_scene(graph: SceneGraph, model: ObjectModel, config: MujocoExporterCo
     return builder.xml_bytes()
 
 
+def fix_unsupported_bodies(xml_path: Path, start: dict[str, str], seconds: float = 1.0,
+                           max_move: float = 0.01) -> list[str]:
+    """Simulate the scene for ``seconds``: a free body that moves more than ``max_move``
+    has nothing under it in the reconstruction (its support was not mapped, or it leans on
+    a hull it does not touch) and stays fixed at its position ``start`` (before lifting);
+    returns those bodies' names."""
+    import mujoco
+
+    root = ET.parse(xml_path).getroot()
+    free = {b.get("name"): b for b in root.iter("body") if b.find("freejoint") is not None}
+    if not free:
+        return []
+    model = mujoco.MjModel.from_xml_path(str(xml_path))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    ids = [model.body(name).id for name in free]
+    begin = data.xpos[ids].copy()
+    for _ in range(int(seconds / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    moved = np.linalg.norm(data.xpos[ids] - begin, axis=1)
+    unsupported = [name for name, d in zip(free, moved) if not d <= max_move]
+    for name in unsupported:
+        free[name].remove(free[name].find("freejoint"))
+        if name in start:
+            free[name].set("pos", start[name])
+    if unsupported:
+        _write_tree(root, xml_path)
+    return unsupported
+
+
 def _finish(xml_path: Path, config: MujocoExporterConfig) -> None:
-    """Free bodies lifted clear, actuators added, the file loaded once by MuJoCo."""
-    lift_free_bodies(xml_path)
+    """Free bodies lifted clear and kept free only where they rest, actuators added, the
+    file loaded once by MuJoCo."""
+    fix_unsupported_bodies(xml_path, lift_free_bodies(xml_path))
     if config.actuators != "none":
         add_scene_actuators(xml_path, config.actuators, config.actuator_hz)
     if config.check_load:
@@ -452,23 +484,22 @@ def _write_tree(root: ET.Element, path: Path) -> None:
 
 
 def lift_free_bodies(xml_path: Path, max_lift: float = 0.06, max_rounds: int = 8,
-                     clearance: float = 1e-3) -> list[str]:
+                     clearance: float = 1e-3) -> dict[str, str]:
     """Raise each freejoint body (along -gravity) until it penetrates nothing: meshes
     rebuilt from points overlap their support by millimetres, and an overlap at the start
     makes MuJoCo shoot the object away. A body that would rise more than ``max_lift`` sits
     inside another's convex hull (a bottle in a cabinet: MuJoCo collides meshes as hulls)
-    and stays fixed where it was; returns those bodies' names."""
+    and stays fixed where it was. Returns every free body's position before lifting."""
     import mujoco
 
     root = ET.parse(xml_path).getroot()
     free = {b.get("name"): b for b in root.iter("body") if b.find("freejoint") is not None}
     if not free:
-        return []
+        return {}
     gravity = np.array(root.find("option").get("gravity", "0 0 -9.81").split(), float)
     up = -gravity / (np.linalg.norm(gravity) or 1.0)
     start = {name: b.get("pos") for name, b in free.items()}
     lifted = dict.fromkeys(free, 0.0)
-    kept_fixed: list[str] = []
     for _ in range(max_rounds):
         model = mujoco.MjModel.from_xml_path(str(xml_path))
         data = mujoco.MjData(model)
@@ -492,13 +523,12 @@ def lift_free_bodies(xml_path: Path, max_lift: float = 0.06, max_rounds: int = 8
             if lifted[name] > max_lift:  # inside another's hull: not free after all
                 body.remove(body.find("freejoint"))
                 body.set("pos", start[name])
-                kept_fixed.append(name)
                 del free[name]
             else:
                 body.set("pos", fmt_numbers(np.array(body.get("pos").split(), float)
                                             + up * (d + clearance)))
         _write_tree(root, xml_path)
-    return kept_fixed
+    return start
 
 
 def add_scene_actuators(xml_path: Path, kind: str, hz: float) -> None:
