@@ -14,74 +14,30 @@ instead of asserted (a benchmark scene's false joints are in the count).
 from __future__ import annotations
 
 import argparse
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from physgraph_plugins.exporters.robot_checks import (drive_to_upper_limit, free_bodies,
+                                                      lift_with_weld, reaches_limit,
+                                                      settle_moves)
+
 
 def joints_reaching(model) -> tuple[int, int]:
-    ok = 0
-    for a in range(model.nu):
-        data = mujoco.MjData(model)
-        act = model.actuator(a)
-        joint = model.joint(int(act.trnid[0]))
-        lo, hi = (float(v) for v in joint.range)
-        data.ctrl[a] = hi
-        for _ in range(int(3.0 / model.opt.timestep)):
-            mujoco.mj_step(model, data)
-        q = float(data.qpos[int(joint.qposadr[0])])
-        ok += bool(np.isfinite(q) and abs(q - hi) <= 0.05 * (hi - lo) + 1e-3)
+    ok = sum(reaches_limit(*drive_to_upper_limit(model, a)[:3]) for a in range(model.nu))
     return ok, model.nu
-
-
-def free_bodies(model) -> list[int]:
-    return [int(model.jnt_bodyid[j]) for j in range(model.njnt)
-            if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)]
 
 
 def settled(model) -> tuple[int, int, float]:
     """(free bodies moving under 1 cm in 2 s, free bodies, the largest move in metres)."""
-    free = free_bodies(model)
-    if not free:
-        return 0, 0, 0.0
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    start = data.xpos[free].copy()
-    for _ in range(int(2.0 / model.opt.timestep)):
-        mujoco.mj_step(model, data)
-    moved = np.linalg.norm(data.xpos[free] - start, axis=1)
-    return int(np.sum(moved < 0.01)), len(free), float(moved.max())
+    moved = settle_moves(model, 2.0)
+    return int(np.sum(moved < 0.01)), len(moved), float(moved.max(initial=0.0))
 
 
 def lifted(xml: Path, model, height: float = 0.1) -> tuple[int, int]:
-    ok = 0
     names = [model.body(b).name for b in free_bodies(model)]
-    for name in names:
-        root = ET.parse(xml).getroot()
-        target = next(b for b in root.iter("body") if b.get("name") == name)
-        ET.SubElement(root.find("worldbody"), "body", name="gripper", mocap="true",
-                      pos=target.get("pos"))
-        eq = root.find("equality")
-        if eq is None:
-            eq = ET.SubElement(root, "equality")
-        ET.SubElement(eq, "weld", body1="gripper", body2=name)
-        probe = xml.with_name(".robot_check.xml")
-        probe.write_bytes(ET.tostring(root))
-        try:
-            m = mujoco.MjModel.from_xml_path(str(probe))
-        finally:
-            probe.unlink(missing_ok=True)
-        d = mujoco.MjData(m)
-        mujoco.mj_forward(m, d)
-        b = m.body(name).id
-        z0, start = float(d.xpos[b][2]), d.mocap_pos[0].copy()
-        steps = int(1.0 / m.opt.timestep)
-        for k in range(steps + int(0.5 / m.opt.timestep)):
-            d.mocap_pos[0] = start + np.array([0.0, 0.0, height * min(1.0, k / steps)])
-            mujoco.mj_step(m, d)
-        ok += abs(float(d.xpos[b][2]) - z0 - height) <= 0.01
+    ok = sum(abs(lift_with_weld(xml, name, height) - height) <= 0.01 for name in names)
     return ok, len(names)
 
 

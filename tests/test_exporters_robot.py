@@ -15,17 +15,18 @@ mujoco = pytest.importorskip("mujoco")
 from physgraph_core.registry import load_registry  # noqa: E402
 from physgraph_core.testing.synthetic import synthetic_graph  # noqa: E402
 from physgraph_core.types import SceneGraph  # noqa: E402
+from physgraph_plugins.exporters.robot_checks import (  # noqa: E402
+    drive_to_upper_limit,
+    free_bodies,
+    lift_with_weld,
+    settle_moves,
+)
 
 
 def _export(graph: SceneGraph, out: Path, **cfg: object) -> Path:
     exporter = load_registry().create("exporter", {"name": "mujoco", **cfg}, "exporter.mujoco")
     exporter.export(graph, out)
     return out / "mujoco" / "scene.xml"
-
-
-def _free_bodies(model) -> list[int]:
-    return [int(model.jnt_bodyid[j]) for j in range(model.njnt)
-            if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)]
 
 
 def _drive(model, data, actuator: str, target: float, seconds: float) -> None:
@@ -40,51 +41,16 @@ def _robot_checks(xml: Path, graph: SceneGraph) -> None:
     assert model.nu == articulated >= 1
     # every joint, driven by its own actuator to its upper limit, gets there
     for a in range(model.nu):
-        data = mujoco.MjData(model)
         act = model.actuator(a)
-        joint = model.joint(int(act.trnid[0]))
-        lo, hi = (float(v) for v in joint.range)
+        reached, lo, hi, data = drive_to_upper_limit(model, a, 3.0)
         assert tuple(act.ctrlrange) == pytest.approx((lo, hi))
-        _drive(model, data, act.name, hi, 3.0)
-        reached = float(data.qpos[int(joint.qposadr[0])])
         assert abs(reached - hi) <= 0.05 * (hi - lo) + 1e-3, (act.name, reached, hi)
         assert np.all(np.isfinite(data.qpos))
     # the small objects are free and stay where they were put (2 s, under 1 cm)
-    free = _free_bodies(model)
+    free = free_bodies(model)
     assert free, "no object can be picked up"
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    start = data.xpos[free].copy()
-    for _ in range(int(2.0 / model.opt.timestep)):
-        mujoco.mj_step(model, data)
-    moved = np.linalg.norm(data.xpos[free] - start, axis=1)
+    moved = settle_moves(model, 2.0)
     assert moved.max() < 0.01, dict(zip((model.body(b).name for b in free), moved))
-
-
-def _lift_with_a_weld(xml: Path, body: str, height: float = 0.1) -> float:
-    """Weld ``body`` to a mocap body (a gripper, as far as physics goes), raise the mocap
-    ``height`` over 1 s; returns how far the body rose."""
-    root = ET.parse(xml).getroot()
-    world = root.find("worldbody")
-    target = next(b for b in root.iter("body") if b.get("name") == body)
-    ET.SubElement(world, "body", name="gripper", mocap="true", pos=target.get("pos"))
-    eq = root.find("equality")
-    if eq is None:
-        eq = ET.SubElement(root, "equality")
-    ET.SubElement(eq, "weld", body1="gripper", body2=body)
-    lifted = xml.with_name("lift.xml")
-    lifted.write_bytes(ET.tostring(root))
-    model = mujoco.MjModel.from_xml_path(str(lifted))
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    b = model.body(body).id
-    z0 = float(data.xpos[b][2])
-    start = data.mocap_pos[0].copy()
-    steps = int(1.0 / model.opt.timestep)
-    for k in range(steps + int(0.5 / model.opt.timestep)):
-        data.mocap_pos[0] = start + np.array([0.0, 0.0, height * min(1.0, k / steps)])
-        mujoco.mj_step(model, data)
-    return float(data.xpos[b][2]) - z0
 
 
 def test_the_synthetic_scene_moves_settles_and_lifts(tmp_path: Path) -> None:
@@ -94,7 +60,7 @@ def test_the_synthetic_scene_moves_settles_and_lifts(tmp_path: Path) -> None:
     root = ET.parse(xml).getroot()
     free = {b.get("name") for b in root.iter("body") if b.find("freejoint") is not None}
     assert free == {"obj_2"}  # the 0.5 kg box; the cabinet (joints) and table (15 kg) stay
-    assert _lift_with_a_weld(xml, "obj_2") == pytest.approx(0.1, abs=0.01)
+    assert lift_with_weld(xml, "obj_2") == pytest.approx(0.1, abs=0.01)
 
 
 def test_velocity_actuators_open_a_joint_to_its_limit(tmp_path: Path) -> None:
@@ -113,7 +79,7 @@ def test_velocity_actuators_open_a_joint_to_its_limit(tmp_path: Path) -> None:
 def test_no_actuators_and_everything_fixed_on_request(tmp_path: Path) -> None:
     xml = _export(synthetic_graph(), tmp_path, movable_max_kg=0.0)
     model = mujoco.MjModel.from_xml_path(str(xml))
-    assert model.nu == 0 and not _free_bodies(model)
+    assert model.nu == 0 and not free_bodies(model)
     with pytest.raises(Exception, match="actuators must be one of"):
         _export(synthetic_graph(), tmp_path / "b", actuators="torque")
 
@@ -132,7 +98,7 @@ def test_the_demo_scene_moves_settles_and_lifts(tmp_path: Path) -> None:
     xml = _export(graph, tmp_path / "run", actuators="position")
     _robot_checks(xml, graph)
     mug = next(o for o in graph.objects if o.label == "mug")
-    assert _lift_with_a_weld(xml, f"obj_{mug.id}") == pytest.approx(0.1, abs=0.01)
+    assert lift_with_weld(xml, f"obj_{mug.id}") == pytest.approx(0.1, abs=0.01)
 
 
 def test_a_small_object_inside_another_hull_stays_fixed(tmp_path: Path) -> None:

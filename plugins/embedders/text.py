@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import os
+from abc import ABC, abstractmethod
 import re
 import zlib
 from collections import OrderedDict
@@ -38,7 +39,7 @@ def packaged_minilm_path() -> Path:
     return Path(module.get_model_path())
 
 
-class CachedTextEmbedder:
+class CachedTextEmbedder(ABC):
     """Unit rows per text with an LRU cache; subclasses say how a batch is encoded."""
 
     name = "?"
@@ -50,9 +51,9 @@ class CachedTextEmbedder:
         self.cache_size = cache_size
         self._cache: OrderedDict[str, np.ndarray] = OrderedDict()
 
+    @abstractmethod
     def _encode(self, texts: list[str]) -> np.ndarray:
         """(N, dim) float32 rows of distinct, uncached texts (normalised by the caller)."""
-        raise NotImplementedError
 
     def embed_texts(self, texts: list[str]) -> np.ndarray:
         """(N, dim) float32 unit rows, one per text (repeated texts come from the cache)."""

@@ -450,15 +450,12 @@ def fix_unsupported_bodies(xml_path: Path, start: dict[str, str], seconds: float
     free = {b.get("name"): b for b in root.iter("body") if b.find("freejoint") is not None}
     if not free:
         return []
+    from .robot_checks import free_bodies, settle_moves
+
     model = mujoco.MjModel.from_xml_path(str(xml_path))
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    ids = [model.body(name).id for name in free]
-    begin = data.xpos[ids].copy()
-    for _ in range(int(seconds / model.opt.timestep)):
-        mujoco.mj_step(model, data)
-    moved = np.linalg.norm(data.xpos[ids] - begin, axis=1)
-    unsupported = [name for name, d in zip(free, moved) if not d <= max_move]
+    moved = dict(zip((model.body(b).name for b in free_bodies(model)),
+                     settle_moves(model, seconds)))
+    unsupported = [name for name in free if not moved[name] <= max_move]
     for name in unsupported:
         free[name].remove(free[name].find("freejoint"))
         if name in start:
