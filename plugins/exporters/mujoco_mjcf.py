@@ -218,7 +218,6 @@ class SceneBuilder:
         self.world = ET.SubElement(self.root, "worldbody")
         self.contact = ET.SubElement(self.root, "contact")
         self.bounds: dict[str, tuple[np.ndarray, np.ndarray, int, bool]] = {}  # body -> box
-        self.free: list[str] = []  # the bodies with a freejoint
 
     def note(self, name: str, **values: str) -> None:
         """Keep raw ids, labels, shape kinds beside the sanitized name (no empty text)."""
@@ -320,7 +319,6 @@ class SceneBuilder:
                 self.add_joint(el, body.name, body.joint)
             elif body.parent is None and self.movable(model):
                 ET.SubElement(el, "freejoint", name=f"{body.name}_free")
-                self.free.append(body.name)
             self.add_inertial(el, model, body.name, body.frame)
             rgba = _FIXED_RGBA if k == 0 else _PART_RGBA[(k - 1) % len(_PART_RGBA)]
             for part in model.parts_of(body.name):
