@@ -108,7 +108,7 @@ def _joint_to_dict(joint: Joint | None) -> dict[str, Any] | None:
 
 
 def _part_to_dict(part: PartNode) -> dict[str, Any]:
-    return {
+    d: dict[str, Any] = {
         "id": part.id,
         "label": part.label,
         "joint": _joint_to_dict(part.joint),
@@ -119,6 +119,9 @@ def _part_to_dict(part: PartNode) -> dict[str, Any]:
         ],
         "confidence": float(part.confidence),
     }
+    if part.mass_kg is not None:
+        d["mass_kg"] = float(part.mass_kg)
+    return d
 
 
 def _object_to_dict(obj: ObjectNode) -> dict[str, Any]:
@@ -290,6 +293,7 @@ def _part_from_dict(d: Mapping[str, Any]) -> PartNode:
             for c in d.get("material_candidates", [])
         ],
         confidence=float(d.get("confidence", 1.0)),
+        mass_kg=None if d.get("mass_kg") is None else float(d["mass_kg"]),
     )
 
 

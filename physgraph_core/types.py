@@ -205,6 +205,9 @@ class PartNode:
     material_candidates: list[tuple[Material, float]] = field(default_factory=list)
     points: np.ndarray | None = None  # (N, 3) world points observed on the part
     confidence: float = 1.0
+    # the part's share of its object's mass (kg): by material and occupancy in the
+    # pipeline, annotated or volume x density in ground truth; None: not estimated
+    mass_kg: float | None = None
 
     def __post_init__(self) -> None:
         self.label = clean_text(self.label)

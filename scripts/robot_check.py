@@ -4,6 +4,8 @@ exported actuators, let the free objects settle, lift each free object with a mo
     physgraph run dataset.path=SCENE hydra.run.dir=RUN exporter=[json,mujoco] \\
         exporter.mujoco.actuators=position
     python scripts/robot_check.py RUN [RUN ...]
+    python scripts/robot_check.py --reexport RUN [RUN ...]   # the current exporter, from
+                                                             # scene_graph.json + geometry.npz
 
 Prints, per run: joints that reach their upper limit (within 5 % of the range) over all
 joints, free objects that move under 1 cm in 2 s, free objects a weld lifts 10 cm (within
@@ -41,13 +43,32 @@ def lifted(xml: Path, model, height: float = 0.1) -> tuple[int, int]:
     return ok, len(names)
 
 
+def reexport(run: Path) -> Path:
+    """RUN's graph and points through today's ``mujoco`` exporter (position actuators),
+    into RUN/robot_check/mujoco; returns the scene file."""
+    from physgraph_core.affordance_query import load_run
+    from physgraph_core.registry import load_registry
+
+    graph, points = load_run(run)
+    for obj in graph.objects:
+        for part in obj.parts:
+            if points is not None and part.id in points.parts:
+                part.points = points.parts[part.id]
+    exporter = load_registry().create("exporter", {"name": "mujoco", "actuators": "position"},
+                                      "exporter.mujoco")
+    exporter.export(graph, run / "robot_check")
+    return run / "robot_check" / "mujoco" / "scene.xml"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run folders with mujoco/scene.xml")
+    ap.add_argument("--reexport", action="store_true",
+                    help="export each run's graph again with the current exporter first")
     args = ap.parse_args()
     totals = np.zeros(6, int)
     for run in args.runs:
-        xml = run / "mujoco" / "scene.xml"
+        xml = reexport(run) if args.reexport else run / "mujoco" / "scene.xml"
         model = mujoco.MjModel.from_xml_path(str(xml))
         calm, n_free, worst = settled(model)
         row = (*joints_reaching(model), calm, n_free, *lifted(xml, model))

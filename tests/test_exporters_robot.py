@@ -257,13 +257,81 @@ def test_a_box_in_the_drawer_rides_along_when_the_drawer_is_pulled(tmp_path: Pat
     assert abs(moved[0]) < 0.02 and abs(moved[2]) < 0.01  # on its bottom, not tipped out
 
 
-def test_an_object_with_nothing_under_it_stays_fixed(tmp_path: Path) -> None:
-    """The box of the synthetic scene, its table taken away: it would fall, so it is not
-    made free (its support was not mapped), and it stays where the graph put it."""
+def test_an_object_with_nothing_mapped_under_it_rests_on_a_pad(tmp_path: Path) -> None:
+    """The box of the synthetic scene, its table taken away (its support was not mapped):
+    it gets a support pad under its footprint, rests there and can be picked up; without
+    pads it stays fixed where the graph put it, since it would fall."""
     graph = synthetic_graph()
     box = graph.objects[2]
     graph = SceneGraph([graph.objects[0], box], provenance=graph.provenance)
-    root = ET.parse(_export(graph, tmp_path)).getroot()
+    xml = _export(graph, tmp_path / "pads")
+    root = ET.parse(xml).getroot()
     body = next(b for b in root.iter("body") if b.get("name") == "obj_2")
-    assert body.find("freejoint") is None
+    assert body.find("freejoint") is not None
+    notes = {t.get("name"): t.get("data") for t in root.iter("text")}
+    assert notes["support:obj_2"].startswith("inferred pad")
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    pad = model.geom("support_obj_2").id
+    assert int(model.geom_bodyid[pad]) == 0  # static, in the world
+    assert settle_moves(model, 2.0).max() < 0.01
+    assert lift_with_weld(xml, "obj_2", 0.1) == pytest.approx(0.1, abs=0.01)
+    root = ET.parse(_export(graph, tmp_path / "none", support_pads=False)).getroot()
+    body = next(b for b in root.iter("body") if b.get("name") == "obj_2")
+    assert body.find("freejoint") is None and "support" not in ET.tostring(root).decode()
     assert np.allclose(np.array(body.get("pos").split(), float), box.aabb.center)
+
+
+def _urdf_export(graph: SceneGraph, out: Path, **cfg: object) -> Path:
+    load_registry().create("exporter", {"name": "urdf", **cfg}, "exporter.urdf").export(graph, out)
+    return out / "urdf" / "scene.urdf"
+
+
+def test_urdf_drawer_walls_are_where_the_mjcf_puts_them(tmp_path: Path) -> None:
+    import json
+
+    import yourdfpy
+
+    graph = _cabinet_with_a_drawer()
+    model = mujoco.MjModel.from_xml_path(str(_export(graph, tmp_path)))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    urdf = _urdf_export(graph, tmp_path)
+    robot = yourdfpy.URDF.load(str(urdf), load_meshes=False, build_collision_scene_graph=False)
+    link = robot.link_map["part_shelf_drawer"]
+    boxes = [c for c in link.collisions if c.geometry.box is not None]
+    assert len(boxes) == 4 and len(link.visuals) == 1  # the walls collide; the front is seen
+    world = robot.get_transform("part_shelf_drawer", "world")
+    for wall in ("bottom", "side_a", "side_b", "back"):
+        g = model.geom(f"part_shelf_drawer_{wall}").id
+        # the box's reach along each world axis: position, sizes and orientation at once
+        reach = np.abs(data.geom_xmat[g].reshape(3, 3)) @ model.geom_size[g]
+        hits = [world @ c.origin for c in boxes
+                if np.allclose((world @ c.origin)[:3, 3], data.geom_xpos[g], atol=1e-6)
+                and np.allclose(np.abs((world @ c.origin)[:3, :3]) @ (c.geometry.box.size / 2),
+                                reach, atol=1e-6)]
+        assert len(hits) == 1, wall
+    names = json.loads((urdf.parent / "names.json").read_text())
+    assert names["part_shelf_drawer"]["walls"] == "4"
+    assert "walls" not in names["part_shelf_body"]
+    flat = _urdf_export(graph, tmp_path / "none", drawer_walls=False)
+    assert "box" not in flat.read_text()
+
+
+@pytest.mark.slow
+def test_urdf_collision_is_the_convex_pieces_and_the_visual_the_mesh(tmp_path: Path) -> None:
+    import json
+
+    import yourdfpy
+
+    pytest.importorskip("vhacdx")
+    urdf = _urdf_export(_open_box_graph(), tmp_path, collision="vhacd", vhacd_max_hulls=12)
+    robot = yourdfpy.URDF.load(str(urdf), load_meshes=True, build_collision_scene_graph=False)
+    link = robot.link_map["part_shelf_body"]
+    meshes = [c.geometry.mesh.filename for c in link.collisions]
+    assert 2 <= len(meshes) <= 12 and all("_c" in m for m in meshes)
+    assert [v.geometry.mesh.filename for v in link.visuals] == ["meshes/part_shelf_body.stl"]
+    assert all((urdf.parent / m).is_file() for m in meshes)
+    note = json.loads((urdf.parent / "names.json").read_text())["part_shelf_body"]["collision"]
+    assert note == f"vhacd maxConvexHulls=12: {len(meshes)} pieces"
+    with pytest.raises(Exception, match="collision must be one of"):
+        _urdf_export(_open_box_graph(), tmp_path / "bad", collision="coacd")

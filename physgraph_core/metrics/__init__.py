@@ -3,7 +3,7 @@
 ``evaluate`` returns the nested ``metrics.json`` dict; each section lives in its own
 module, which states its definitions and the source it follows (``docs/metrics.md``
 gathers them): ``objects`` (matching), ``segmentation`` (mIoU, fIoU, mAcc, fAcc,
-instance IoU; only with both point sets), ``mass`` (ADE, ALDE, APE, MnRE),
+instance IoU; only with both point sets), ``mass`` (ADE, ALDE, APE, MnRE; part masses within 2x),
 ``articulation`` (Pred #, joint accuracy, MD, OE), ``scene_graph`` (top-K recall),
 ``affordance`` (success rate; only with GT queries) and ``matching`` (the rules, their
 thresholds and the matched pairs). Values are raw: fractions, metres, degrees, kilograms.
@@ -58,7 +58,7 @@ def evaluate(pred: SceneGraph, gt: SceneGraph, pred_points: PointSets | None = N
         out["segmentation"] = segmentation_metrics(
             pred, gt, pred_points, gt_points, params.segmentation_max_distance_m,
             params.voxel_size_m)
-    out["mass"] = mass_metrics(obj_pairs)
+    out["mass"] = mass_metrics(obj_pairs, part_pairs)
     out["articulation"] = articulation
     out["scene_graph"] = scene_graph_recall(pred, gt, [(m.pred, m.gt) for m in pairs],
                                             part_pairs, top_k, similarity)

@@ -9,6 +9,11 @@ ADE = mean |p - g|; ALDE = mean |ln p - ln g|; APE = mean |p - g| / g;
 MnRE = mean min(p / g, g / p). Logs and ratios need positive masses: a pair whose truth
 is not > 0 has no ground truth and is left out; a pair whose prediction is not > 0 is
 left out too and counted in ``n_invalid_pred`` (so a run cannot hide it).
+
+``parts``: over the matched part pairs (``parts.match_parts``) whose GT part has a mass
+(ground truth of generated scenes does), the share of predicted part masses within 2x of
+the truth (``within_2x``: min(p / g, g / p) >= 0.5) and their ALDE; a matched part with
+no predicted mass counts as outside (``n_missing_pred``).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..types import ObjectNode
+from .parts import PartMatch
 
 
 def point_estimate(obj: ObjectNode) -> float:
@@ -47,6 +53,36 @@ def mass_errors(pred_kg: list[float], gt_kg: list[float]) -> dict[str, Any]:
     }
 
 
-def mass_metrics(pairs: list[tuple[ObjectNode, ObjectNode]]) -> dict[str, Any]:
-    """The ``mass`` section over matched (prediction, ground truth) object pairs."""
-    return mass_errors([point_estimate(p) for p, _ in pairs], [g.mass_kg for _, g in pairs])
+def part_mass_metrics(pairs: list[tuple[ObjectNode, ObjectNode]],
+                      part_pairs: dict[str, list[PartMatch]]) -> dict[str, Any]:
+    """``within_2x`` and ALDE of the matched parts' masses (module docstring)."""
+    ratios: list[float] = []
+    missing = 0
+    for pred, gt in pairs:
+        pred_parts = {p.id: p for p in pred.parts}
+        gt_parts = {g.id: g for g in gt.parts}
+        for m in part_pairs.get(gt.id, []):
+            g_kg = gt_parts[m.gt].mass_kg
+            if g_kg is None or g_kg <= 0:
+                continue
+            p_kg = pred_parts[m.pred].mass_kg
+            if p_kg is None or p_kg <= 0:
+                missing += 1
+                continue
+            ratios.append(float(p_kg) / float(g_kg))
+    r = np.asarray(ratios, dtype=np.float64)
+    n = len(r) + missing
+    within = int(np.sum(np.minimum(r, 1.0 / r) >= 0.5)) if len(r) else 0
+    return {"n_evaluated": n, "n_missing_pred": missing, "n_within_2x": within,
+            "within_2x": within / n if n else None,
+            "alde": float(np.mean(np.abs(np.log(r)))) if len(r) else None}
+
+
+def mass_metrics(pairs: list[tuple[ObjectNode, ObjectNode]],
+                 part_pairs: dict[str, list[PartMatch]] | None = None) -> dict[str, Any]:
+    """The ``mass`` section over matched (prediction, ground truth) object pairs, with the
+    ``parts`` subsection when the part matches are given."""
+    out = mass_errors([point_estimate(p) for p, _ in pairs], [g.mass_kg for _, g in pairs])
+    if part_pairs is not None:
+        out["parts"] = part_mass_metrics(pairs, part_pairs)
+    return out

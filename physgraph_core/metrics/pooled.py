@@ -70,6 +70,17 @@ def pooled_mass(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {k: _weighted(rows, k, "n_evaluated") for k in ("ade", "alde", "ape",
                                                                            "mnre")}
     out["n_evaluated"] = sum(r.get("n_evaluated", 0) for r in rows)
+    parts = [r["parts"] for r in rows if "parts" in r]
+    if parts:
+        n = sum(p["n_evaluated"] for p in parts)
+        within = sum(p["n_within_2x"] for p in parts)
+        scored = [p for p in parts if p["alde"] is not None]
+        weights = [p["n_evaluated"] - p["n_missing_pred"] for p in scored]
+        out["parts"] = {
+            "n_evaluated": n, "n_missing_pred": sum(p["n_missing_pred"] for p in parts),
+            "n_within_2x": within, "within_2x": within / n if n else None,
+            "alde": (float(np.average([p["alde"] for p in scored], weights=weights))
+                     if scored and sum(weights) > 0 else None)}
     return out
 
 

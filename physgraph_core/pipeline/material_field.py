@@ -191,6 +191,11 @@ class SurfaceField:
         rho = np.array([m.density_kg_m3 for m in self.materials])
         return float(thickness_m * (self.area_m2 * rho).sum())
 
+    def mass_kg_each(self, thickness_m: float) -> np.ndarray:
+        """Shell mass per label: area x thickness x density."""
+        rho = np.array([m.density_kg_m3 for m in self.materials])
+        return thickness_m * self.area_m2 * rho
+
 
 def surface_field(g: Gaussians, gaussian_material: np.ndarray, materials: list[Material],
                   cell: float, block: float = 0.1) -> SurfaceField:
@@ -245,3 +250,22 @@ def shell_mass_range(surface: SurfaceField, thickness_m: float,
         lo += a * thickness_m * factors[0] * r_lo
         hi += a * thickness_m * factors[1] * r_hi
     return lo, hi
+
+
+def split_mass(total: float, raw: np.ndarray, body: int, body_rest: bool) -> np.ndarray:
+    """Parts' masses from their raw shares of the field (kg), summing to ``total``.
+
+    ``body_rest``: a closed shell's unseen faces (back, underside) are the carcass's, so
+    part ``body`` takes what the other parts' own seen surfaces leave; otherwise (or when
+    the others alone exceed ``total``) the shares are scaled to ``total``; with no share
+    at all, every part gets an equal one.
+    """
+    raw = np.maximum(np.asarray(raw, dtype=np.float64), 0.0)
+    others = float(raw.sum() - raw[body])
+    if body_rest and others < total:
+        out = raw.copy()
+        out[body] = total - others
+        return out
+    if raw.sum() > 0:
+        return raw * (float(total) / float(raw.sum()))
+    return np.full(len(raw), float(total) / len(raw))

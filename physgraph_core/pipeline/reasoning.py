@@ -25,11 +25,13 @@ from .articulation import (
     object_frame,
     support_normal,
 )
+from .drawers import drawer_wall_area
 from .material_field import (
     MaterialField,
     mass_range,
     propagate_hidden,
     shell_mass_range,
+    split_mass,
     surface_field,
     visible_part_labels,
     voxel_field,
@@ -100,7 +102,7 @@ def reason_object(obj: TrackedObject, frame_of: Callable[[int], Frame], segmente
         keyframes=[k.frame_index for k in keyframes],
     )
     wall = float(np.median(walls)) if walls and len(walls) * 2 >= len(views) else None
-    _assign_mass(node, tracks, views, mass, wall, sum(closed) * 2 > len(closed))
+    _assign_mass(node, tracks, views, mass, up, wall, sum(closed) * 2 > len(closed))
     return node
 
 
@@ -138,34 +140,43 @@ def _part_edges(parts: list[PartNode], tracks: list[PartTrack]) -> list[PartEdge
 
 
 def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params: MassParams,
-                 wall_m: float | None = None, closed: bool = False) -> None:
+                 up: np.ndarray, wall_m: float | None = None, closed: bool = False) -> None:
     """Material field over the object's Gaussians; mass from its occupied voxels, or for
-    a shell (``wall_m``: the reasoners' wall thickness) from its surface."""
+    a shell (``wall_m``: the reasoners' wall thickness) from its surface. Each part gets
+    its share of that mass by the same labels: its own seen area x wall x density, a
+    drawer's the walls its travel implies behind its front too (``drawers``), a closed
+    shell's unseen faces the body's; or for a solid its Gaussians x density."""
     g = node.gaussians
     if g is None or len(g) == 0:
         return
     materials: list[Material] = []
     index: dict[str, int] = {}
     candidates: list[list[tuple[Material, float]]] = []
-    part_material: dict[int, int] = {}  # id(PartView) -> material index
-    for part, track in zip(node.parts, tracks):
+    part_of_view: dict[int, int] = {}  # id(PartView) -> part index
+    for k, (part, track) in enumerate(zip(node.parts, tracks)):
         if part.material.name not in index:
             index[part.material.name] = len(materials)
             materials.append(part.material)
             candidates.append(part.material_candidates)
         for o in track.observations:
-            part_material[id(o.view)] = index[part.material.name]
+            part_of_view[id(o.view)] = k
     if not materials:
         materials, candidates = [FALLBACK_MATERIAL], [[]]
-    labels = np.full(len(g), -1, dtype=np.int64)
+    # each Gaussian's part (a material is its part's): the same visibility and
+    # propagation as labelling materials directly, since both follow the part masks
+    part_labels = np.full(len(g), -1, dtype=np.int64)
     for frame, view in views:
-        masks = [pv.mask for pv in view.parts if id(pv) in part_material]
-        mats = [part_material[id(pv)] for pv in view.parts if id(pv) in part_material]
-        seen = visible_part_labels(g, frame, masks, mats, params.visibility_tolerance)
-        labels = np.where(labels < 0, seen, labels)
-    body = next((index[p.material.name] for p in node.parts if p.label == "body"), 0)
-    labels = propagate_hidden(g, labels, params.knn, body)
-    if wall_m is not None and wall_m > 0 and params.model == "auto":
+        masks = [pv.mask for pv in view.parts if id(pv) in part_of_view]
+        owners = [part_of_view[id(pv)] for pv in view.parts if id(pv) in part_of_view]
+        seen = visible_part_labels(g, frame, masks, owners, params.visibility_tolerance)
+        part_labels = np.where(part_labels < 0, seen, part_labels)
+    body = next((k for k, p in enumerate(node.parts) if p.label == "body"), 0)
+    part_labels = propagate_hidden(g, part_labels, params.knn, body)
+    part_mats = [p.material for p in node.parts]
+    material_of = np.array([index[m.name] for m in part_mats] or [0], dtype=np.int64)
+    labels = material_of[part_labels]
+    shell = wall_m is not None and wall_m > 0 and params.model == "auto"
+    if shell:
         surface = surface_field(g, labels, materials, params.surface_cell_m)
         if closed:
             surface = surface.closed(node.aabb)
@@ -178,4 +189,20 @@ def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params:
         field = MaterialField(materials, labels, centers, vlabels, vol)
         node.mass_kg = field.mass_kg
         node.mass_range_kg = mass_range(field, candidates)
-
+    if not node.parts:
+        return
+    if len(node.parts) == 1:
+        node.parts[0].mass_kg = node.mass_kg
+        return
+    if shell:
+        assert wall_m is not None
+        seen = surface_field(g, part_labels, part_mats, params.surface_cell_m).mass_kg_each(wall_m)
+        boxes = np.array([drawer_wall_area(p, up) * wall_m * p.material.density_kg_m3
+                          for p in node.parts])
+        masses = split_mass(node.mass_kg, seen + boxes, body, closed)
+    else:  # a solid's parts by their Gaussians x density: a handle wins no voxel of N_v
+        rho = np.array([m.density_kg_m3 for m in part_mats])
+        raw = np.bincount(part_labels, minlength=len(part_mats)) * rho
+        masses = split_mass(node.mass_kg, raw, body, False)
+    for part, m in zip(node.parts, masses):
+        part.mass_kg = float(m)

@@ -167,8 +167,8 @@ class SceneSpec:
         raise KeyError(object_id)
 
     def ground_truth(self) -> SceneGraph:
-        """The ground-truth scene graph: posed AABBs, world joints with their state, masses
-        (annotated or volume x density), materials, relations and part edges. Parts with
+        """The ground-truth scene graph: posed AABBs, world joints with their state, object
+        and part masses (annotated or volume x density), materials, relations and part edges. Parts with
         no mesh (kinematic helpers of URDF chains) are not listed."""
         mats = self.geometry.materials
         objects = []
@@ -179,7 +179,8 @@ class SceneSpec:
                     continue
                 joint = obj.world_joint(k) if part.joint is not None else None
                 parts.append(PartNode(id=str(pid), label=part.label, joint=joint,
-                                      material=mats[part.material]))
+                                      material=mats[part.material],
+                                      mass_kg=part.mass(mats)))
             part_edges = [PartEdge(str(s), str(t), d) for s, t, d in functional_edges(obj)]
             objects.append(ObjectNode(id=str(obj.id), label=obj.label, aabb=obj.aabb(),
                                       mass_kg=obj.asset.mass(mats), parts=parts,

@@ -57,10 +57,14 @@ class ActuationReport:
                 "failed": [asdict(j) for j in self.joints if not j.passed]}
 
 
-def joint_gains(model: Any, hz: float) -> dict[str, tuple[float, float]]:
-    """(kp, kv) per hinge and slide joint for a critically damped ``hz`` response on the
-    joint's own inertia at rest (the mass matrix diagonal): gains from a fixed per-kg
-    factor are unstable on light knobs and sluggish on heavy doors."""
+def joint_gains(model: Any, hz: float, gravity_error: float = 0.01
+                ) -> dict[str, tuple[float, float]]:
+    """(kp, kv) per hinge and slide joint: a critically damped ``hz`` response on the
+    joint's own inertia at rest (the mass matrix diagonal), stiffened where gravity
+    would hold the part more than ``gravity_error`` of its range off the target (a lid or
+    a tilted door: the largest gravity load over five points of the range / that error).
+    Gains from a fixed per-kg factor are unstable on light knobs and sluggish on heavy
+    doors."""
     import mujoco
 
     data = mujoco.MjData(model)
@@ -71,9 +75,19 @@ def joint_gains(model: Any, hz: float) -> dict[str, tuple[float, float]]:
     kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     out = {}
     for j in range(model.njnt):
-        if int(model.jnt_type[j]) in kinds:  # not the freejoints of movable objects
-            m = float(inertia[int(model.jnt_dofadr[j]), int(model.jnt_dofadr[j])])
-            out[model.joint(j).name] = (omega ** 2 * m, 2.0 * omega * m)
+        if int(model.jnt_type[j]) not in kinds:  # not the freejoints of movable objects
+            continue
+        dof, adr = int(model.jnt_dofadr[j]), int(model.jnt_qposadr[j])
+        m = float(inertia[dof, dof])
+        lo, hi = (float(v) for v in model.jnt_range[j])
+        load = 0.0
+        for q in np.linspace(lo, hi, 5):
+            probe = mujoco.MjData(model)
+            probe.qpos[adr] = q
+            mujoco.mj_forward(model, probe)
+            load = max(load, abs(float(probe.qfrc_bias[dof])))
+        kp = max(omega ** 2 * m, load / (gravity_error * max(hi - lo, 1e-6)))
+        out[model.joint(j).name] = (kp, 2.0 * float(np.sqrt(kp * m)))
     return out
 
 

@@ -14,9 +14,12 @@ are the scene graph's):
   ``movable_max_extent_m``: a mug, a book) gets a ``freejoint`` (``<body>_free``) so a
   robot can pick it up, and is lifted out of whatever it interpenetrates at the start (the
   reconstructed meshes of a mug and the table under it overlap by millimetres), or stays
-  fixed if it sits deep inside another's hull (``lift_free_bodies``) or does not rest
-  where it is (it moves over 1 cm in 1 s of simulation: its support was not mapped,
-  ``fix_unsupported_bodies``); a floor plane under the lowest box and a light;
+  fixed if it sits deep inside another's hull (``lift_free_bodies``). One that does not
+  rest where it is (it moves over 1 cm in 1 s of simulation: the table under it was not
+  mapped) gets an inferred support pad (``support_pads``: a 1 cm collision-only box of its
+  footprint under its lowest point, ``support_<body>``, noted ``support:<body>``) and
+  stays free if it then rests, else fixed at its graph position
+  (``fix_unsupported_bodies``); a floor plane under the lowest box and a light;
 * fixed parts are geoms of that body (or of the articulated part they are attached to by a
   part edge); each articulated part is a child body (``part_<id>``) whose frame sits at the
   joint origin (body ``pos`` = the origin in the parent body's frame, joint ``pos`` = 0),
@@ -58,7 +61,7 @@ from physgraph_core.interfaces import Exporter, PluginConfig
 from physgraph_core.optional import require
 from physgraph_core.types import Material, SceneGraph
 
-from .drawer_walls import drawer_walls
+from physgraph_core.pipeline.drawers import drawer_walls
 from .sim_model import (  # noqa: F401  (convex_hull, NameTable: re-exported for callers)
     MeshSettings,
     NameTable,
@@ -103,6 +106,7 @@ class MujocoExporterConfig(PluginConfig):
     #                          a convex decomposition per part (hollow shells stay hollow)
     vhacd_max_hulls: int = 16  # at most this many convex pieces per part
     drawer_walls: bool = True  # a drawer's unseen box behind its front, from its travel
+    support_pads: bool = True  # a free object whose support was not mapped rests on a pad
 
 
 def mesh_settings(config) -> MeshSettings:
@@ -168,7 +172,7 @@ def contact_params(material: Material) -> dict[str, str]:
     }
 
 
-def world_up(config: MujocoExporterConfig, graph: SceneGraph) -> np.ndarray:
+def world_up(config, graph: SceneGraph) -> np.ndarray:
     """Unit up vector: config, then ``provenance["up"]``, then +z."""
     for candidate in (config.up, graph.provenance.get("up")):
         try:
@@ -390,8 +394,16 @@ class SceneBuilder:
         return ET.tostring(self.root, encoding="utf-8", xml_declaration=True)
 
 
-def collision_pieces(models: list[ObjectModel], config: MujocoExporterConfig
-                     ) -> dict[str, list]:
+def check_collision(config, exporter: str) -> None:
+    """The collision fields of a ``mujoco`` or ``urdf`` exporter config, or ValueError."""
+    if config.collision not in COLLISION_METHODS:
+        raise ValueError(f"exporter.{exporter}.collision must be one of {COLLISION_METHODS}, "
+                         f"got {config.collision!r}")
+    if config.vhacd_max_hulls < 1:
+        raise ValueError(f"exporter.{exporter}.vhacd_max_hulls must be >= 1")
+
+
+def collision_pieces(models: list[ObjectModel], config) -> dict[str, list]:
     """Part name -> its convex collision pieces (``collision=vhacd``: V-HACD through
     trimesh and vhacdx, at most ``vhacd_max_hulls`` each); empty for ``hull``."""
     if config.collision != "vhacd":
@@ -437,11 +449,12 @@ def object_scene(graph: SceneGraph, model: ObjectModel, config: MujocoExporterCo
 
 
 def fix_unsupported_bodies(xml_path: Path, start: dict[str, str], seconds: float = 1.0,
-                           max_move: float = 0.01) -> list[str]:
+                           max_move: float = 0.01, pads: bool = True) -> list[str]:
     """Simulate the scene for ``seconds``: a free body that moves more than ``max_move``
     has nothing under it in the reconstruction (its support was not mapped, or it leans on
-    a hull it does not touch) and stays fixed at its position ``start`` (before lifting);
-    returns those bodies' names."""
+    a hull it does not touch). With ``pads`` it gets a support pad under its footprint
+    (``support_pad``) and stays free if it then rests; otherwise it stays fixed at its
+    position ``start`` (before lifting). Returns the names of the bodies made fixed."""
     import mujoco
 
     root = ET.parse(xml_path).getroot()
@@ -450,23 +463,79 @@ def fix_unsupported_bodies(xml_path: Path, start: dict[str, str], seconds: float
         return []
     from .robot_checks import free_bodies, settle_moves
 
-    model = mujoco.MjModel.from_xml_path(str(xml_path))
-    moved = dict(zip((model.body(b).name for b in free_bodies(model)),
-                     settle_moves(model, seconds)))
-    unsupported = [name for name in free if not moved[name] <= max_move]
+    def unsettled() -> list[str]:
+        model = mujoco.MjModel.from_xml_path(str(xml_path))
+        moved = dict(zip((model.body(b).name for b in free_bodies(model)),
+                         settle_moves(model, seconds)))
+        return [name for name in free if not moved[name] <= max_move]
+
+    unsupported = unsettled()
+    if unsupported and pads:
+        model = mujoco.MjModel.from_xml_path(str(xml_path))
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        gravity = np.asarray(model.opt.gravity, float)
+        up = -gravity / (np.linalg.norm(gravity) or 1.0)
+        world, custom = root.find("worldbody"), root.find("custom")
+        for name in unsupported:
+            pad = support_pad(model, data, name, up)
+            ET.SubElement(world, "geom", name=f"support_{name}", type="box", group="3",
+                          rgba="0.5 0.5 0.5 0", **pad)
+            ET.SubElement(custom, "text", name=f"support:{name}",
+                          data="inferred pad: nothing mapped under it")
+        _write_tree(root, xml_path)
+        still = set(unsettled())
+        for name in unsupported:
+            if name not in still:
+                continue
+            world.remove(next(g for g in world.iter("geom") if g.get("name") == f"support_{name}"))
+            custom.remove(next(t for t in custom.iter("text")
+                               if t.get("name") == f"support:{name}"))
+        unsupported = [n for n in unsupported if n in still]
     for name in unsupported:
         free[name].remove(free[name].find("freejoint"))
         if name in start:
             free[name].set("pos", start[name])
-    if unsupported:
+    if unsupported or pads:
         _write_tree(root, xml_path)
     return unsupported
+
+
+def support_pad(model, data, body: str, up: np.ndarray, thickness: float = 0.01
+                ) -> dict[str, str]:
+    """MJCF attributes of a box under ``body``'s footprint (its geoms' bounds across
+    ``up``), its top at the body's lowest point."""
+    import mujoco
+
+    b = model.body(body).id
+    corners = []
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    for g in range(model.ngeom):
+        if int(model.geom_bodyid[g]) != b:
+            continue
+        mesh = int(model.geom_dataid[g])
+        if int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_MESH) and mesh >= 0:
+            start, n = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+            local = model.mesh_vert[start:start + n]  # the vertices: a hull's box is looser
+        else:
+            local = model.geom_aabb[g][:3] + signs * model.geom_aabb[g][3:]
+        corners.append(data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T)
+    pts = np.concatenate(corners)
+    u = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(up, u)
+    pu, pv, pz = pts @ u, pts @ v, pts @ up
+    mid = (pu.max() + pu.min()) / 2 * u + (pv.max() + pv.min()) / 2 * v
+    center = mid + (pz.min() - thickness / 2) * up
+    half = [(pu.max() - pu.min()) / 2, (pv.max() - pv.min()) / 2, thickness / 2]
+    return {"pos": fmt_numbers(center), "size": fmt_numbers(half),
+            "xyaxes": fmt_numbers([*u, *v])}
 
 
 def _finish(xml_path: Path, config: MujocoExporterConfig) -> None:
     """Free bodies lifted clear and kept free only where they rest, actuators added, the
     file loaded once by MuJoCo."""
-    fix_unsupported_bodies(xml_path, lift_free_bodies(xml_path))
+    fix_unsupported_bodies(xml_path, lift_free_bodies(xml_path), pads=config.support_pads)
     if config.actuators != "none":
         add_scene_actuators(xml_path, config.actuators, config.actuator_hz)
     if config.check_load:
@@ -556,11 +625,7 @@ class MujocoExporter(Exporter):
         if c.actuators not in ACTUATOR_KINDS:
             raise ValueError(f"exporter.mujoco.actuators must be one of {ACTUATOR_KINDS}, "
                              f"got {c.actuators!r}")
-        if c.collision not in COLLISION_METHODS:
-            raise ValueError(f"exporter.mujoco.collision must be one of {COLLISION_METHODS}, "
-                             f"got {c.collision!r}")
-        if c.vhacd_max_hulls < 1:
-            raise ValueError("exporter.mujoco.vhacd_max_hulls must be >= 1")
+        check_collision(c, "mujoco")
         if c.actuator_hz <= 0 or c.movable_max_kg < 0 or c.movable_max_extent_m < 0:
             raise ValueError("exporter.mujoco.actuator_hz must be > 0 and movable_max_kg, "
                              "movable_max_extent_m >= 0")

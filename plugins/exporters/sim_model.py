@@ -12,9 +12,10 @@ Both exporters describe the same articulated model, built here from a ``SceneGra
   origin; a part whose part edge points at an articulated part (``source`` = the part,
   ``target`` = the articulated one: a handle attached to a drawer, a knob on a door) rides
   on that part's body (nested joints for articulated sources).
-* **Inertials** (``part_masses``, ``mesh_inertia``): the object's ``mass_kg`` is split by
-  density x volume (articulated parts first, at least ``min_part_mass_kg``, fixed parts
-  share the rest); each part's inertia is the mesh's (trimesh mass properties, uniform
+* **Inertials** (``part_masses``, ``mesh_inertia``): each part's ``mass_kg`` from the graph
+  (the pipeline's split by material and occupancy), or for a graph without part masses the
+  object's ``mass_kg`` split by density x hull volume (articulated parts first, at least
+  ``min_part_mass_kg``, fixed parts share the rest); each part's inertia is the mesh's (trimesh mass properties, uniform
   density) scaled to that mass, made positive definite and triangle-valid
   (``positive_inertia``).
 
@@ -373,7 +374,11 @@ def combine_inertials(items: list[tuple[float, np.ndarray, np.ndarray]]
 
 def part_masses(obj: ObjectNode, parts: list[PartNode], shapes: list[PartShape],
                 min_mass: float) -> list[float]:
-    """``mass_kg`` split by density x volume: articulated parts first, fixed ones the rest."""
+    """The parts' masses: the graph's own (by material and occupancy) when every part has
+    one, else ``mass_kg`` split by density x hull volume, articulated parts first, fixed
+    ones the rest. Either way at least ``min_mass`` each."""
+    if parts and all(p.mass_kg is not None and p.mass_kg > 0 for p in parts):
+        return [max(float(p.mass_kg or 0.0), min_mass) for p in parts]
     weights = [max(p.material.density_kg_m3, 1e-6) * s.volume for p, s in zip(parts, shapes)]
     total = sum(weights) or 1.0
     masses = [0.0] * len(parts)

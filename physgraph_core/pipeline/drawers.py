@@ -1,11 +1,12 @@
-"""Collision walls for drawers: the box a drawer's joint says is behind its front.
+"""The box a drawer's joint says is behind its front.
 
-A scan of a closed cabinet sees a drawer's front panel only, so its mesh is a panel and
-nothing can be put into it. The joint says more: a part that slides out along its own
-face normal by ``travel`` metres has a body at least that deep behind the front. The
-MuJoCo exporter adds that body as four thin collision boxes (bottom, two sides, back)
-inside the drawer's body, inset from the front's edges; the front stays the visual. Parts
-of one object never collide with each other, so the walls may pass through the carcass.
+A scan of a closed cabinet sees a drawer's front panel only. The joint says more: a part
+that slides out along its own face normal by ``travel`` metres has a body at least that
+deep behind the front: four walls (bottom, two sides, back) inset from the front's edges.
+The pipeline counts their area in the drawer's share of the object's mass (a drawer is a
+box, not a panel); the MuJoCo and URDF exporters add them as thin collision boxes inside
+the drawer's body, the front staying the visual (parts of one object never collide with
+each other, so the walls may pass through the carcass).
 
 A sliding door is prismatic too, but slides along its face: it is told apart by the front
 being thin along the joint axis (under ``THIN`` of its smaller in-plane side).
@@ -82,3 +83,9 @@ def drawer_walls(part: PartNode, up: np.ndarray) -> list[Wall]:
         wall("side_b", (back, a1), (a2, top), (b3 - WALL_M, b3)),
         wall("back", (back, back + WALL_M), (a2, top), (a3, b3)),
     ]
+
+
+def drawer_wall_area(part: PartNode, up: np.ndarray) -> float:
+    """The area (m^2) of the walls behind a drawer's front, one face each (a wall's two
+    largest sides); 0 for a part that is not a drawer."""
+    return float(sum(np.prod(np.sort(2.0 * w.half)[1:]) for w in drawer_walls(part, up)))
