@@ -198,19 +198,25 @@ def plugin_manager() -> pluggy.PluginManager:
     return pm
 
 
+def registry_from(pm: pluggy.PluginManager) -> Registry:
+    """The registry the plugins of ``pm`` declare: each ``physgraph_register`` hook
+    implementation in the hook's own call order (``tryfirst``/``trylast`` honoured; a
+    function without ``@hookimpl`` is not one), its entries credited to the distribution
+    that installed the implementation's plugin."""
+    registry = Registry()
+    dist_of = {id(plugin): dist.project_name for plugin, dist in pm.list_plugin_distinfo()}
+    # pluggy calls the implementations last registered first: get_hookimpls() reversed
+    for impl in reversed(pm.hook.physgraph_register.get_hookimpls()):
+        registry._current_package = dist_of.get(id(impl.plugin), "?")
+        impl.function(registry=registry)
+    registry._current_package = "?"
+    return registry
+
+
 def load_registry(refresh: bool = False) -> Registry:
     """The registry of all installed plugins (built once per process)."""
     global _REGISTRY
     if _REGISTRY is not None and not refresh:
         return _REGISTRY
-    registry = Registry()
-    pm = plugin_manager()
-    dist_of = {id(plugin): dist.project_name for plugin, dist in pm.list_plugin_distinfo()}
-    for plugin in pm.get_plugins():
-        registry._current_package = dist_of.get(id(plugin), "?")
-        hook = getattr(plugin, "physgraph_register", None)
-        if hook is not None:
-            hook(registry=registry)
-    registry._current_package = "?"
-    _REGISTRY = registry
-    return registry
+    _REGISTRY = registry_from(plugin_manager())
+    return _REGISTRY

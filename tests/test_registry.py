@@ -76,3 +76,32 @@ def test_registration_is_checked() -> None:
         reg.create("detector", {"name": "bad"})
     det = reg.create("detector", {"name": "x", "threshold": 0.9})
     assert isinstance(det, _Det) and det.cfg.threshold == 0.9
+
+
+def test_registration_goes_through_the_pluggy_hook_and_its_ordering() -> None:
+    """``registry_from`` calls each ``@hookimpl``: ``tryfirst`` ones first, unmarked
+    functions never (they are not hook implementations)."""
+    import types
+
+    import pluggy
+
+    from physgraph_core import hookspecs
+    from physgraph_core.hookspecs import hookimpl
+    from physgraph_core.registry import registry_from
+
+    calls: list[str] = []
+
+    def plugin(name: str, **marks: bool) -> types.SimpleNamespace:
+        def physgraph_register(registry) -> None:  # noqa: ANN001
+            calls.append(name)
+        return types.SimpleNamespace(physgraph_register=hookimpl(**marks)(physgraph_register))
+
+    pm = pluggy.PluginManager("physgraph")
+    pm.add_hookspecs(hookspecs)
+    pm.register(plugin("plain"), name="plain")
+    pm.register(plugin("first", tryfirst=True), name="first")
+    pm.register(plugin("last", trylast=True), name="last")
+    unmarked = types.SimpleNamespace(physgraph_register=lambda registry: calls.append("unmarked"))
+    pm.register(unmarked, name="unmarked")
+    registry_from(pm)
+    assert calls == ["first", "plain", "last"]
