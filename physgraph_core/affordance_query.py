@@ -14,7 +14,7 @@ How a phrase is resolved
    twist -> knob, cap, lid; grasp/grab/pull/hold -> handle; pick up/lift/take -> the whole
    object), then a leading "the".
 2. Every candidate target gets descriptions in the grammar of the benchmark's queries
-   (``physgraph_core.synth.queries``): ``"<position> <label> of the <object name>"`` for a
+   (``physgraph_bench.synth.queries``): ``"<position> <label> of the <object name>"`` for a
    part, ``"handle of the <position> <label of its moving part> of the <object name>"``
    for a handle, ``"<object name>"`` for a whole object (pick up). Object names are the
    label and, through the graph's relations, ``"<label> with the <other> <rel> it"`` /

@@ -20,6 +20,7 @@ __all__ = [
     "MAX_TRANSLATION_M", "check_rigid",
     "dominant_plane",
     "fit_plane",
+    "look_at",
     "normals_from_depth",
     "pixel_rays",
     "project",
@@ -262,3 +263,17 @@ def dominant_plane(points: np.ndarray, threshold: float = 0.01, iterations: int 
                 inliers = near[:, best]
     normal, d, _ = fit_plane(pts[inliers])
     return normal, d, inliers
+
+
+def look_at(eye: np.ndarray | list[float], target: np.ndarray | list[float],
+            up: np.ndarray | list[float] | tuple[float, ...] = (0.0, 0.0, 1.0)) -> np.ndarray:
+    """Camera-to-world pose with OpenCV axes (x right, y down, z forward) at ``eye``."""
+    eye = np.asarray(eye, dtype=np.float64)
+    z = np.asarray(target, dtype=np.float64) - eye
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, dtype=np.float64))
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, y, z, eye
+    return pose

@@ -17,10 +17,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from physgraph_core.synth.compose import ComposeOptions, RandomizeOptions, compose_scene
-from physgraph_core.synth.render import render_frame
-from physgraph_core.synth.sensor import SensorModel
-from physgraph_core.synth.suites import SceneRecipe, recipe_entries
+from physgraph_bench.synth.compose import ComposeOptions, RandomizeOptions, compose_scene
+from physgraph_bench.synth.render import render_frame
+from physgraph_bench.synth.sensor import SensorModel
+from physgraph_bench.synth.suites import SceneRecipe, recipe_entries
 
 
 def main() -> None:

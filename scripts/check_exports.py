@@ -8,7 +8,7 @@ the export columns of ``physgraph bench``.
 import json
 import sys
 
-from physgraph_core.benchmark import _components, export_and_actuate
+from physgraph_bench.benchmark import _components, export_and_actuate
 from physgraph_core.pipeline.run import SceneGraphBuilder
 from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
 

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from physgraph_core.benchmark import Settings, _components, parse_settings
+from physgraph_bench.benchmark import Settings, _components, parse_settings
 from physgraph_core.metrics.articulation import articulation_metrics
 from physgraph_core.metrics.files import load_ground_truth
 from physgraph_core.metrics.mass import mass_metrics

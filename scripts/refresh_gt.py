@@ -19,8 +19,8 @@ from typing import Any
 
 from physgraph_core.atomic import write_json
 from physgraph_core.scene_io import graph_to_dict
-from physgraph_core.synth.compose import compose_scene
-from physgraph_core.synth.suites import (_available, recipe_entries, suite_recipes)
+from physgraph_bench.synth.compose import compose_scene
+from physgraph_bench.synth.suites import (_available, recipe_entries, suite_recipes)
 
 
 def _without_new(old: Any, new: Any) -> Any:

@@ -19,7 +19,7 @@ os.environ.setdefault("PHYSGRAPH_DATA", str(REPO.parent / "shared" / "data"))
 @pytest.fixture(scope="session")
 def small_scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A 6-frame 320x240 demo scene folder with ground truth."""
-    from physgraph_core.synth import build_demo_scene, write_scene
+    from physgraph_bench.synth import build_demo_scene, write_scene
 
     out = tmp_path_factory.mktemp("scenes") / "small"
     write_scene(build_demo_scene(seed=0, n_frames=6, width=320, height=240), out, progress=False)

@@ -53,7 +53,7 @@ class DemoViews:
 @pytest.fixture(scope="session")
 def demo_views() -> DemoViews:
     """The demo scene (seed 0), 4 frames at 160x120, rendered with exact depth."""
-    from physgraph_core.synth import build_demo_scene, render_frame
+    from physgraph_bench.synth import build_demo_scene, render_frame
 
     spec = build_demo_scene(0, n_frames=4, width=160, height=120)
     K: Intrinsics = spec.intrinsics

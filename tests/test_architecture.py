@@ -1,9 +1,10 @@
 """The layering rules of ``docs/architecture.md``, checked on the source.
 
-The core holds the method and never imports a plugin: plugins are found through the
-registry. A few call sites still import a plugin module inside a function (issue 19 moves
-them behind the registry); they are listed here by file and module, so the list can only
-shrink: a new site fails the test, and a removed one fails it until it is struck off.
+The core holds the method and never imports a plugin or the benchmark package: plugins are
+found through the registry, subcommands through the ``physgraph_commands`` hook. The call
+sites that still import a plugin module inside a function are listed here by file and
+module, so the list can only shrink: a new site fails the test, and a removed one fails it
+until it is struck off.
 """
 
 from __future__ import annotations
@@ -17,10 +18,7 @@ OUTSIDE = ("physgraph_plugins", "physgraph_bench")
 
 # (file under physgraph_core, imported module): the sites issue 19 has still to move
 KNOWN_SITES = {
-    ("benchmark.py", "physgraph_plugins.datasets.scene_folder"),
-    ("benchmark.py", "physgraph_plugins.exporters.actuation_check"),
     ("affordance_query.py", "physgraph_plugins.embedders.text"),
-    ("cli/train_cmd.py", "physgraph_plugins.learned"),
     ("cli/query_cmd.py", "physgraph_plugins.reasoners.litellm_reasoner"),
     ("cli/query_cmd.py", "physgraph_plugins.reasoners.query_llm"),
 }

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from physgraph_core.errors import InputError
-from physgraph_core.synth import materials as synth_materials
-from physgraph_core.synth.assets import AssetSpec
-from physgraph_core.synth.mjcf_asset import load_mjcf_asset, load_mjcf_details
-from physgraph_core.synth.urdf_asset import LoadedAsset, load_urdf_asset, load_urdf_details
+from physgraph_bench.synth import materials as synth_materials
+from physgraph_bench.synth.assets import AssetSpec
+from physgraph_bench.synth.mjcf_asset import load_mjcf_asset, load_mjcf_details
+from physgraph_bench.synth.urdf_asset import LoadedAsset, load_urdf_asset, load_urdf_details
 
 DATA = synth_materials.data_dir()
 HABITAT = DATA / "habitat_articulated"

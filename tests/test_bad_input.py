@@ -33,7 +33,7 @@ BIN = Path(sys.executable).parent / "physgraph"
 
 @pytest.fixture(scope="module")
 def tiny_scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from physgraph_core.synth import build_demo_scene, write_scene
+    from physgraph_bench.synth import build_demo_scene, write_scene
 
     out = tmp_path_factory.mktemp("hostile") / "tiny"
     write_scene(build_demo_scene(seed=1, n_frames=4, width=96, height=72), out, progress=False)
@@ -206,7 +206,7 @@ def test_the_unbroken_tiny_scene_reads(tiny_scene: Path) -> None:
 
 def _run_pipeline(scene: Path) -> object:
     from physgraph_core.pipeline.run import build_scene_graph
-    from physgraph_core.benchmark import _components
+    from physgraph_bench.benchmark import _components
     from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
 
     src = SceneFolderSource(SceneFolderConfig(path=str(scene)))
@@ -269,7 +269,7 @@ def test_replica_cam_params_missing_keys_is_an_error_missing_scale_a_warning(
 
 
 def test_a_streamed_frame_with_an_absurd_pose_is_refused(tiny_scene: Path) -> None:
-    from physgraph_core.benchmark import _components
+    from physgraph_bench.benchmark import _components
     from physgraph_core.pipeline.run import SceneGraphBuilder
     from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
 

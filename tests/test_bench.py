@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from physgraph_core.benchmark import (ORACLE_ROW, STAGES, BenchRow, false_joints, parse_row,
+from physgraph_bench.benchmark import (ORACLE_ROW, STAGES, BenchRow, false_joints, parse_row,
                                       resolve_rows, run_bench, side_by_side,
                                       side_by_side_cells, summarise)
 from physgraph_core.metrics.objects import OBJECT_IOU_MIN
@@ -201,7 +201,7 @@ def test_rows_parse_and_resolve() -> None:
 
 def test_cli_rejects_bad_rows_naming_the_flag(tmp_path: Path,
                                               capsys: pytest.CaptureFixture[str]) -> None:
-    from physgraph_core.cli.bench_cmd import main
+    from physgraph_bench.cli.bench_cmd import main
 
     for argv, words in ((["--rows", "oracle"], ("--rows", "DETECTOR/PART_SEGMENTER")),
                         (["--rows", "nosuch/oracle"], ("--rows", "unknown detector")),
@@ -223,8 +223,8 @@ def test_bench_several_suites_layout(tmp_path: Path, monkeypatch: pytest.MonkeyP
     by default with several suites; no pipeline runs (a fake ``run_scene``)."""
     from types import SimpleNamespace
 
-    import physgraph_core.benchmark as bench
-    import physgraph_core.synth.suites as suites
+    import physgraph_bench.benchmark as bench
+    import physgraph_bench.synth.suites as suites
 
     made, ran = [], []
     recipes = {"ci": ["c0", "c1"], "full": ["f0"], "scaling": ["s0", "s1"]}
@@ -279,7 +279,7 @@ def test_bench_several_suites_layout(tmp_path: Path, monkeypatch: pytest.MonkeyP
 def test_bench_cli_suites_rows_on_ci(tmp_path: Path, ci_data: Path,
                                      capsys: pytest.CaptureFixture[str]) -> None:
     """``bench --suites ci --rows oracle/oracle``: the real pipeline, the tables printed."""
-    from physgraph_core.cli.bench_cmd import main
+    from physgraph_bench.cli.bench_cmd import main
 
     out = tmp_path / "out"
     assert main("bench", ["--suites", "ci", "--rows", "oracle/oracle", "--out", str(out),
@@ -300,7 +300,7 @@ def test_bench_cli_suites_rows_on_ci(tmp_path: Path, ci_data: Path,
 
 
 def test_check_rows_names_the_unknown_stage_backend() -> None:
-    from physgraph_core.benchmark import check_rows
+    from physgraph_bench.benchmark import check_rows
 
     check_rows([BenchRow("geometric", "geometric"), ORACLE_ROW])  # installed: no error
     with pytest.raises(ValueError, match="unknown embedder 'nope'.*geometric/geometric/nope"):
@@ -310,7 +310,7 @@ def test_check_rows_names_the_unknown_stage_backend() -> None:
 
 
 def test_settings_reach_only_the_backends_that_take_them() -> None:
-    from physgraph_core.benchmark import check_settings, parse_settings, row_settings
+    from physgraph_bench.benchmark import check_settings, parse_settings, row_settings
 
     s = parse_settings(["detector.model=/m.onnx", "reasoner.motion_threshold=0.7",
                         "detector.fg_threshold=0.4"])

@@ -16,10 +16,10 @@ from physgraph_core.errors import InputError
 from physgraph_core.geometry import backproject
 from physgraph_core.point_sets import load_points
 from physgraph_core.scene_io import load_graph
-from physgraph_core.synth import furniture
-from physgraph_core.synth.compose import AssetEntry, ComposeOptions, compose_scene
-from physgraph_core.synth.render import render_frame
-from physgraph_core.synth.writer import write_scene
+from physgraph_bench.synth import furniture
+from physgraph_bench.synth.compose import AssetEntry, ComposeOptions, compose_scene
+from physgraph_bench.synth.render import render_frame
+from physgraph_bench.synth.writer import write_scene
 
 SMALL = ComposeOptions(frames=8, width=240, height=180)
 
@@ -42,7 +42,7 @@ def spec(request):
     options = ComposeOptions(frames=8, width=240, height=180, half_open_probability=1.0)
     if request.param == "procedural":
         return compose_scene(7, _entries(), options)
-    from physgraph_core.synth.catalog import asset_entries
+    from physgraph_bench.synth.catalog import asset_entries
 
     root = Path(os.environ["PHYSGRAPH_DATA"])
     if not (root / HABITAT[0]).is_file():
@@ -234,7 +234,7 @@ def test_make_scene_never_replaces_a_users_folder_or_file(tmp_path: Path, capsys
 
 
 def test_bench_data_refuses_a_folder_no_suite_wrote(tmp_path: Path, capsys) -> None:
-    from physgraph_core.synth.suites import check_suite_folder
+    from physgraph_bench.synth.suites import check_suite_folder
 
     out = tmp_path / "suites"
     (out / "ci_000").mkdir(parents=True)  # a folder by a suite's scene name, not a scene
@@ -255,7 +255,7 @@ def test_ground_truth_fed_back_scores_perfectly(tmp_path: Path) -> None:
     a run directory give perfect figures in every section of ``physgraph eval``."""
     import shutil
 
-    from physgraph_core.synth.catalog import procedural_entries
+    from physgraph_bench.synth.catalog import procedural_entries
 
     scene = write_scene(compose_scene(9, procedural_entries(), SMALL), tmp_path / "scene",
                         progress=False)
@@ -286,8 +286,8 @@ def test_ground_truth_fed_back_scores_perfectly(tmp_path: Path) -> None:
 
 
 def test_position_words_name_a_drawer_stack_from_the_top() -> None:
-    from physgraph_core.synth.queries import position_words
-    from physgraph_core.synth.scene import PlacedObject
+    from physgraph_bench.synth.queries import position_words
+    from physgraph_bench.synth.scene import PlacedObject
 
     asset = furniture.make_drawer_cabinet(np.random.default_rng(3))
     obj = PlacedObject(1, asset, np.eye(4))

@@ -26,7 +26,7 @@ from physgraph_core.interfaces import (
     Reasoner,
 )
 from physgraph_core.registry import KINDS, load_registry
-from physgraph_core.synth import build_demo_scene, write_scene
+from physgraph_bench.synth import build_demo_scene, write_scene
 from physgraph_core.testing import (
     check_dataset,
     check_detector,

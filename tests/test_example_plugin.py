@@ -24,7 +24,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from physgraph_core.scene_io import load_graph
-from physgraph_core.synth import build_demo_scene, write_scene
+from physgraph_bench.synth import build_demo_scene, write_scene
 
 pytestmark = pytest.mark.slow
 

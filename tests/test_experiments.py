@@ -38,7 +38,7 @@ def serial_sweep(small_scene: Path, tmp_path_factory: pytest.TempPathFactory) ->
 
 @pytest.fixture(scope="module")
 def two_scene_suite(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from physgraph_core.synth import build_demo_scene, write_scene
+    from physgraph_bench.synth import build_demo_scene, write_scene
 
     root = tmp_path_factory.mktemp("suite")
     for seed in (0, 1):

@@ -86,9 +86,9 @@ def test_no_actuators_and_everything_fixed_on_request(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_the_demo_scene_moves_settles_and_lifts(tmp_path: Path) -> None:
-    from physgraph_core.benchmark import _components
+    from physgraph_bench.benchmark import _components
     from physgraph_core.pipeline.run import build_scene_graph
-    from physgraph_core.synth import build_demo_scene, write_scene
+    from physgraph_bench.synth import build_demo_scene, write_scene
     from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
 
     scene = tmp_path / "demo"

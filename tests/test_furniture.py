@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from physgraph_core.synth import furniture as F
-from physgraph_core.synth.assets import AssetSpec, JointSpec, PartSpec, box
-from physgraph_core.synth.materials import load_materials
+from physgraph_bench.synth import furniture as F
+from physgraph_bench.synth.assets import AssetSpec, JointSpec, PartSpec, box
+from physgraph_bench.synth.materials import load_materials
 
 SEEDS = (0, 1, 2, 3)
 CATEGORIES = sorted(F.PROCEDURAL_ASSETS)

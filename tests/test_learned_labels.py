@@ -26,7 +26,7 @@ W, H = 160, 120
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from physgraph_core.synth import build_demo_scene, write_scene
+    from physgraph_bench.synth import build_demo_scene, write_scene
 
     out = tmp_path_factory.mktemp("learned_labels") / "demo"
     write_scene(build_demo_scene(seed=0, n_frames=4, width=W, height=H), out, progress=False)
@@ -312,7 +312,7 @@ def _dial_xml() -> Path:
 @pytest.mark.skipif(not _dial_xml().is_file(),
                     reason="Meta-World objects not in PHYSGRAPH_DATA (metaworld_objects/)")
 def test_metaworld_dial_turns_about_its_normal(tmp_path: Path) -> None:
-    from physgraph_core.cli.scene_cmd import make_scene
+    from physgraph_bench.cli.scene_cmd import make_scene
 
     out = tmp_path / "dial"
     assert make_scene(["--seed", "1", "--out", str(out), "--frames", "4", "--size",

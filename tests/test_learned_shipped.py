@@ -59,7 +59,7 @@ def test_the_shipped_model_and_its_card_agree() -> None:
 @pytest.fixture(scope="module")
 def dev_scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A few frames of the dev scene ``SCENE`` (its own recipe, fewer frames)."""
-    from physgraph_core.synth.suites import recipe_entries, resolve_asset, suite_recipes, \
+    from physgraph_bench.synth.suites import recipe_entries, resolve_asset, suite_recipes, \
         write_recipe
 
     recipe = next(r for r in suite_recipes("dev") if r.name == SCENE)

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from physgraph_core.errors import InputError
-from physgraph_core.synth import materials as synth_materials
-from physgraph_core.synth.asset_labels import PART_WORDS
-from physgraph_core.synth.assets import AssetSpec
-from physgraph_core.synth.catalog import file_entry
-from physgraph_core.synth.metaworld import (
+from physgraph_bench.synth import materials as synth_materials
+from physgraph_bench.synth.asset_labels import PART_WORDS
+from physgraph_bench.synth.assets import AssetSpec
+from physgraph_bench.synth.catalog import file_entry
+from physgraph_bench.synth.metaworld import (
     LEFT_OUT,
     METAWORLD_ASSETS,
     METAWORLD_TABLE,
@@ -28,7 +28,7 @@ from physgraph_core.synth.metaworld import (
     metaworld_asset,
     metaworld_scale,
 )
-from physgraph_core.synth.mjcf_asset import load_mjcf_asset
+from physgraph_bench.synth.mjcf_asset import load_mjcf_asset
 
 DATA = synth_materials.data_dir()
 FOLDER = DATA / "metaworld_objects" / "objects"

@@ -11,10 +11,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from physgraph_core.geometry import backproject
-from physgraph_core.synth import build_demo_scene, write_scene
-from physgraph_core.synth.appearance import Appearance, Light, Surface
-from physgraph_core.synth.render import render_frame
-from physgraph_core.synth.textures import Texture, procedural_texture
+from physgraph_bench.synth import build_demo_scene, write_scene
+from physgraph_bench.synth.appearance import Appearance, Light, Surface
+from physgraph_bench.synth.render import render_frame
+from physgraph_bench.synth.textures import Texture, procedural_texture
 
 pytest.importorskip("mujoco")
 
@@ -58,7 +58,7 @@ def test_depth_of_two_frames_lands_on_one_surface(scenes) -> None:
 
 
 def test_pose_is_midpoint_of_the_stereo_eyes(scenes) -> None:
-    from physgraph_core.synth.render_mujoco import eye_positions
+    from physgraph_bench.synth.render_mujoco import eye_positions
 
     _, mj_spec = scenes
     pose = mj_spec.poses[5]

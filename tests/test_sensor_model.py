@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from physgraph_core.synth.sensor import SensorModel
+from physgraph_bench.synth.sensor import SensorModel
 
 FX = 525.0
 H, W = 60, 80

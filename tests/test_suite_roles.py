@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from physgraph_core.synth import suites
-from physgraph_core.synth.compose import ComposeOptions, RandomizeOptions, compose_scene
-from physgraph_core.synth.materials import data_dir
-from physgraph_core.synth.suites import (
+from physgraph_bench.synth import suites
+from physgraph_bench.synth.compose import ComposeOptions, RandomizeOptions, compose_scene
+from physgraph_bench.synth.materials import data_dir
+from physgraph_bench.synth.suites import (
     HELDOUT_ASSETS,
     TEXTURE_SETS,
     TRAIN_ASSETS,
@@ -59,7 +59,7 @@ def test_dev_keeps_full_scenes_as_they_were() -> None:
 
 @needs_data
 def test_texture_sets_share_no_image() -> None:
-    from physgraph_core.synth.textures import TextureLibrary
+    from physgraph_bench.synth.textures import TextureLibrary
 
     libs = {k: TextureLibrary(data_dir(), images=v) for k, v in TEXTURE_SETS.items()}
     train, held = (set(libs[k].sources) for k in ("train", "heldout"))

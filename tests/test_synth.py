@@ -11,9 +11,9 @@ import pytest
 
 from physgraph_core.errors import InputError
 
-from physgraph_core.synth import build_demo_scene, load_materials, render_frame, write_scene
-from physgraph_core.synth import materials as synth_materials
-from physgraph_core.synth import writer as synth_writer
+from physgraph_bench.synth import build_demo_scene, load_materials, render_frame, write_scene
+from physgraph_bench.synth import materials as synth_materials
+from physgraph_bench.synth import writer as synth_writer
 from physgraph_core.types import AABB
 
 SMALL = {"n_frames": 3, "width": 160, "height": 120}

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from physgraph_core.synth.textures import (
+from physgraph_bench.synth.textures import (
     PROCEDURAL_KINDS, Texture, TextureLibrary, all_image_sources, glb_texture_images,
     image_texture_files, planar_uv, procedural_texture, sample,
 )

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import pixel_rays
-from ..synth.camera import look_at
+from ..geometry import look_at
 from ..types import (
     AABB,
     Detection,

@@ -113,7 +113,7 @@ def _section(cls: type, node: Any, key: str) -> Any:
 
 def train_job(cfg: DictConfig, out_dir: Path) -> TrainJob:
     """Validate ``cfg`` (every error names its key) into a ``TrainJob`` writing to ``out_dir``."""
-    from physgraph_core.synth.suites import SUITES
+    from physgraph_bench.synth.suites import SUITES
 
     from .train import TrainConfig
 
@@ -194,7 +194,7 @@ def prepare_scenes(suite: str, recipes: list[Any], root: Path, *, generate: bool
     another recipe (as ``write_suite`` does, and with its asset check), or, without
     ``generate``, only checked to exist (``InputError`` naming the missing folder)."""
     from physgraph_core.progress import progress_task
-    from physgraph_core.synth.suites import write_suite_scene
+    from physgraph_bench.synth.suites import write_suite_scene
 
     dirs = []
     with progress_task(f"scenes of {suite}", len(recipes), progress and generate) as task:
@@ -214,7 +214,7 @@ def prepare_scenes(suite: str, recipes: list[Any], root: Path, *, generate: bool
 
 def _train_scenes(job: TrainJob) -> tuple[list[Any], list[Path]]:
     """The training recipes and their folders (``write_suite`` for the plain suite)."""
-    from physgraph_core.synth.suites import suite_recipes, write_suite
+    from physgraph_bench.synth.suites import suite_recipes, write_suite
 
     data = job.data
     base = suite_recipes(data.suite, data.count)
@@ -237,7 +237,7 @@ def _train_scenes(job: TrainJob) -> tuple[list[Any], list[Path]]:
 
 
 def _eval_scenes(job: TrainJob, suite: str, count: int | None) -> list[Path]:
-    from physgraph_core.synth.suites import suite_recipes
+    from physgraph_bench.synth.suites import suite_recipes
 
     ev = job.evaluation
     recipes = suite_recipes(suite)
@@ -304,7 +304,7 @@ def _versions() -> dict[str, str]:
 def run_training(cfg: DictConfig, out_dir: Path) -> dict[str, Any]:
     """Everything one ``physgraph train`` job does; returns the model card written."""
     from physgraph_core.provenance import git_revision
-    from physgraph_core.synth.suites import GENERATOR_VERSION, SUITE_ROLES
+    from physgraph_bench.synth.suites import GENERATOR_VERSION, SUITE_ROLES
 
     from .evaluate import evaluate_onnx
     from .export import export_onnx, write_model_card

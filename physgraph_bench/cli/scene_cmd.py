@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from ..errors import ConfigError
+from physgraph_core.errors import ConfigError
 
 
 MAX_SIDE_PX = 8192  # the largest image side a scene is rendered at

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from physgraph_core.errors import InputError
 from .assets import AssetSpec
 from .compose import AssetEntry
 

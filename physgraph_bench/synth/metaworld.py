@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..types import JointType
+from physgraph_core.errors import InputError
+from physgraph_core.types import JointType
 from .assets import AssetSpec, JointSpec
 
 FOLDER = "metaworld_objects/objects"  # relative to the shared data folder

@@ -17,7 +17,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from ..optional import require
+from physgraph_core.optional import require
 
 
 def _job() -> Any:
@@ -25,7 +25,7 @@ def _job() -> Any:
     # PerceptionNet imports EfficientNet late and the export is checked in onnxruntime
     for module in ("torch", "efficientnet_lite_pytorch", "onnxruntime"):
         require(module, "physgraph train", extra="learned")
-    from physgraph_plugins.learned import train_app
+    from . import train_app
 
     return train_app
 
@@ -50,9 +50,9 @@ def hydra_entry(argv: list[str]) -> int:
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
-    from ..atomic import write_json
-    from ..provenance import config_digest
-    from ..sweep import STATUS_FILE, call_hydra, mark_done, redact_snapshot, run_recorded
+    from physgraph_core.atomic import write_json
+    from physgraph_core.provenance import config_digest
+    from physgraph_core.sweep import STATUS_FILE, call_hydra, mark_done, redact_snapshot, run_recorded
 
     status = {"code": 0}
 

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from ..errors import InputError
-from ..types import JointType
+from physgraph_core.errors import InputError
+from physgraph_core.types import JointType
 from .asset_frame import LoadedAsset, RawJoint, RawPart, build_asset
 from .asset_labels import part_label
 from .assets import RGB, AssetSpec

@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from ..errors import InputError
-from ..types import JointType
+from physgraph_core.errors import InputError
+from physgraph_core.types import JointType
 from .asset_labels import KNOWN_MATERIALS, PART_WORDS, default_material
 from .assets import RGB, AssetSpec, JointSpec, PartSpec
 

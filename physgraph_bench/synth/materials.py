@@ -13,7 +13,7 @@ import csv
 import os
 from pathlib import Path
 
-from ..types import Material
+from physgraph_core.types import Material
 
 _CSV_REL = Path("materials_freecad") / "freecad_cards_subset.csv"
 _CARDS = "src/Mod/Material/Resources/Materials/Standard/"

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import open3d as o3d
 
-from ..geometry import pixel_rays
-from ..types import Intrinsics
+from physgraph_core.geometry import pixel_rays
+from physgraph_core.types import Intrinsics
 from .scene import Lighting, SceneGeometry, SceneSpec
 
 if TYPE_CHECKING:

@@ -15,25 +15,13 @@ from typing import Protocol
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from physgraph_core.geometry import look_at
+
 
 class Trajectory(Protocol):
     """A camera path: ``n`` camera-to-world poses (OpenCV axes) for ``n`` frames."""
 
     def poses(self, n_frames: int) -> list[np.ndarray]: ...
-
-
-def look_at(eye: np.ndarray | list[float], target: np.ndarray | list[float],
-            up: np.ndarray | list[float] | tuple[float, ...] = (0.0, 0.0, 1.0)) -> np.ndarray:
-    """Camera-to-world pose with OpenCV axes (x right, y down, z forward) at ``eye``."""
-    eye = np.asarray(eye, dtype=np.float64)
-    z = np.asarray(target, dtype=np.float64) - eye
-    z = z / np.linalg.norm(z)
-    x = np.cross(z, np.asarray(up, dtype=np.float64))
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    pose = np.eye(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, y, z, eye
-    return pose
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import trimesh
 
-from ..types import (
+from physgraph_core.types import (
     AABB,
     Intrinsics,
     Joint,
@@ -188,7 +188,7 @@ class SceneSpec:
         edges = [ObjectEdge(str(s), str(t), rel) for s, t, rel in self.geometry.relations]
         sources = {str(o.id): o.asset.source for o in self.objects}
         return SceneGraph(objects=objects, edges=edges,
-                          provenance={"generator": "physgraph_core.synth", "seed": self.seed,
+                          provenance={"generator": "physgraph_bench.synth", "seed": self.seed,
                                       "asset_sources": sources})
 
 

@@ -32,7 +32,7 @@ import numpy as np
 import open3d as o3d
 import trimesh
 
-from ..errors import InputError
+from physgraph_core.errors import InputError
 from .appearance import AppearanceOptions, draw_appearance
 from .assets import AssetSpec, PartSpec, box
 from .camera import Trajectory, look_at, orbit_path, walk_path

@@ -13,7 +13,7 @@ from collections import Counter
 
 import numpy as np
 
-from ..grid_words import col_words, ranks, row_words
+from physgraph_core.grid_words import col_words, ranks, row_words
 from .scene import PlacedObject, SceneSpec
 
 OPENABLE = {"door": "open", "drawer": "open", "lid": "open", "cap": "open"}

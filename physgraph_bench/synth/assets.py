@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from ..types import JointType, Material
+from physgraph_core.types import JointType, Material
 
 RGB = tuple[float, float, float]
 SHELL_M = 0.003  # wall thickness assumed for open (non-watertight) meshes, metres

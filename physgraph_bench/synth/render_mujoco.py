@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..types import Intrinsics
+from physgraph_core.errors import ConfigError
+from physgraph_core.types import Intrinsics
 from .scene import SceneGeometry, SceneSpec
 
 ZNEAR_M = 0.02

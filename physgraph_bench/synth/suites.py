@@ -16,9 +16,9 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from ..atomic import write_json
-from ..errors import ConfigError, InputError
-from ..progress import progress_task
+from physgraph_core.atomic import write_json
+from physgraph_core.errors import ConfigError, InputError
+from physgraph_core.progress import progress_task
 from .compose import AssetEntry, ComposeOptions, RandomizeOptions, compose_scene
 from .materials import data_dir
 from .sensor import SensorModel
@@ -185,7 +185,7 @@ def _scaling() -> list[SceneRecipe]:
 HABITAT_HELDOUT: tuple[str, ...] = (FILE_ASSETS[0], FILE_ASSETS[6])  # fridge, doubledoor
 HABITAT_TRAIN: tuple[str, ...] = tuple(a for a in FILE_ASSETS if a not in HABITAT_HELDOUT)
 _MW = DATA_PREFIX + "metaworld_objects/objects/"
-# Meta-World models (physgraph_core/synth/metaworld.py scales them). Held out: a chest of
+# Meta-World models (physgraph_bench/synth/metaworld.py scales them). Held out: a chest of
 # drawers and a one-door cabinet (the hosts small objects stand on), a sash window, and
 # four tabletop things with revolute, prismatic and turning parts.
 METAWORLD_HELDOUT_NAMES: tuple[str, ...] = (

@@ -29,8 +29,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .metrics.pooled import pool_metrics
-from .progress import progress_task
+from physgraph_core.metrics.pooled import pool_metrics
+from physgraph_core.progress import progress_task
 
 DEFAULT_DETECTORS = ("geometric",)  # the legacy ``--detectors`` default
 BASELINE = ("geometric", "connected_components")  # compared on instance IoU
@@ -109,7 +109,7 @@ def resolve_rows(rows: Iterable[str | BenchRow] | None = None,
 def check_rows(rows: Sequence[BenchRow]) -> None:
     """Fail before any scene is made if a row names a backend that is not installed (a
     typo would otherwise surface minutes later, in a worker)."""
-    from .registry import load_registry
+    from physgraph_core.registry import load_registry
 
     reg = load_registry()
     for pick, kind in enumerate(ROW_STAGES):
@@ -142,7 +142,7 @@ def parse_settings(items: Iterable[str], flag: str = "--set") -> Settings:
 def _fields(kind: str, name: str) -> set[str]:
     import dataclasses
 
-    from .registry import load_registry
+    from physgraph_core.registry import load_registry
 
     return {f.name for f in dataclasses.fields(load_registry().spec(kind, name).config)}
 
@@ -174,8 +174,8 @@ def check_settings(rows: Sequence[BenchRow], settings: Settings | None) -> None:
 def _components(detector: str, part_segmenter: str = "geometric",
                 embedder: str = DEFAULT_EMBEDDER, reasoner: str = DEFAULT_REASONER,
                 settings: Settings | None = None) -> Any:
-    from .pipeline.run import Components
-    from .registry import load_registry
+    from physgraph_core.pipeline.run import Components
+    from physgraph_core.registry import load_registry
 
     reg = load_registry()
     extra = settings or {}
@@ -196,11 +196,11 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
     ``settings``, ``row_settings``) on a scene (every ``stride``-th frame)."""
     from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
 
-    from .metrics import evaluate
-    from .metrics.files import load_ground_truth
-    from .metrics.records import scene_records
-    from .pipeline.run import SceneGraphBuilder
-    from .point_sets import graph_points
+    from physgraph_core.metrics import evaluate
+    from physgraph_core.metrics.files import load_ground_truth
+    from physgraph_core.metrics.records import scene_records
+    from physgraph_core.pipeline.run import SceneGraphBuilder
+    from physgraph_core.point_sets import graph_points
 
     src = SceneFolderSource(SceneFolderConfig(path=scene_dir, stride=stride))
     comps = _components(detector, part_segmenter, embedder, reasoner, settings)
@@ -252,7 +252,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
         out["records"] = scene_records(out["scene"], graph.objects, truth.graph.objects,
                                        truth.points, points)
         if truth.affordances is not None:  # the offline query reasoner on this graph
-            from .affordance_query import evaluate_affordance
+            from physgraph_core.affordance_query import evaluate_affordance
 
             aff = evaluate_affordance(graph, points, truth)
             out["metrics"]["affordance"] = {k: aff[k] for k in ("n_queries", "n_answered",
@@ -292,7 +292,7 @@ def export_and_actuate(graph: Any, scene: str) -> dict[str, Any]:
     import yourdfpy
     from physgraph_plugins.exporters.actuation_check import check_scene, predicted_axes
 
-    from .registry import load_registry
+    from physgraph_core.registry import load_registry
 
     reg = load_registry()
     with tempfile.TemporaryDirectory(prefix="physgraph_bench_") as tmp:
@@ -406,7 +406,7 @@ def run_bench(suites: str | Sequence[str], out: Path, data: Path | None = None,
     components). ``scaling`` and ``baseline`` left as None run for a single suite only.
     A one-suite result also keeps the old top-level keys (``suite``, the first row's
     summary, ``detectors``, ``baseline``) for the readers of the old layout."""
-    from .atomic import write_json
+    from physgraph_core.atomic import write_json
     from .synth.suites import SUITES, suite_recipes, write_suite
 
     names = [suites] if isinstance(suites, str) else list(dict.fromkeys(suites))

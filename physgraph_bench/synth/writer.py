@@ -22,11 +22,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..atomic import atomic_dir
-from ..errors import InputError
-from ..geometry import backproject
-from ..point_sets import PointSets, save_points
-from ..scene_io import graph_to_dict
+from physgraph_core.atomic import atomic_dir
+from physgraph_core.errors import InputError
+from physgraph_core.geometry import backproject
+from physgraph_core.point_sets import PointSets, save_points
+from physgraph_core.scene_io import graph_to_dict
 from .queries import affordance_queries
 from .render import render_frame
 from .scene import SceneSpec
@@ -209,7 +209,7 @@ def _write_json(path: Path, obj: dict[str, Any]) -> None:
 
 def _render_all(root: Path, spec: SceneSpec, progress: bool, visible: VisiblePoints) -> None:
     """Write every frame, with a progress line when asked."""
-    from ..progress import progress_task
+    from physgraph_core.progress import progress_task
 
     with progress_task("rendering frames", len(spec.poses), progress) as task:
         for i, pose in enumerate(spec.poses):
