@@ -252,7 +252,7 @@ def run_scene(scene_dir: str, detector: str, reasoning: bool = True, stride: int
         out["records"] = scene_records(out["scene"], graph.objects, truth.graph.objects,
                                        truth.points, points)
         if truth.affordances is not None:  # the offline query reasoner on this graph
-            from physgraph_core.affordance_query import evaluate_affordance
+            from physgraph_core.queries import evaluate_affordance
 
             aff = evaluate_affordance(graph, points, truth)
             out["metrics"]["affordance"] = {k: aff[k] for k in ("n_queries", "n_answered",

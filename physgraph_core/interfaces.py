@@ -12,6 +12,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from .types import (
     SceneGraph,
     ViewAnswer,
 )
+
+if TYPE_CHECKING:  # the query types import the graph types; annotations only
+    from .queries import QueryAnswer, SceneIndex
 
 
 @dataclass
@@ -149,6 +153,18 @@ class Reasoner(ABC):
         """Where the run's outputs go: a model-backed reasoner writes its per-call usage
         log there and returns the file; the offline ones write nothing (None)."""
         return None
+
+
+class QueryReasoner(ABC):
+    """Answers a task phrase ("open the top drawer") over an indexed scene graph
+    (``physgraph query``, the benchmark's affordance figure)."""
+
+    name: str = "query_reasoner"  # recorded with each answer and score
+
+    @abstractmethod
+    def answer(self, index: SceneIndex, query: str, top_k: int = 3) -> QueryAnswer:
+        """Ranked candidates (at most ``top_k``), interaction point, joint and warnings;
+        ``queries.NoMatchError`` when nothing in the graph matches."""
 
 
 class Exporter(ABC):

@@ -29,6 +29,7 @@ from .interfaces import (
     MapBackend,
     PartSegmenter,
     PluginConfig,
+    QueryReasoner,
     Reasoner,
     SceneCollection,
 )
@@ -36,7 +37,8 @@ from .interfaces import (
 ENTRY_POINT_GROUP = "physgraph"
 
 PluginKind = Literal[
-    "dataset", "detector", "embedder", "map", "part_segmenter", "reasoner", "exporter"
+    "dataset", "detector", "embedder", "map", "part_segmenter", "reasoner", "query_reasoner",
+    "exporter"
 ]
 KINDS: tuple[str, ...] = get_args(PluginKind)
 INTERFACE_OF: dict[str, type | tuple[type, ...]] = {
@@ -46,6 +48,7 @@ INTERFACE_OF: dict[str, type | tuple[type, ...]] = {
     "map": MapBackend,
     "part_segmenter": PartSegmenter,
     "reasoner": Reasoner,
+    "query_reasoner": QueryReasoner,
     "exporter": Exporter,
 }
 # Several exporters run in one job, so each exporter's config lives at exporter.<name>.

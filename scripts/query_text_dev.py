@@ -12,9 +12,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from physgraph_core.affordance_query import OfflineQueryReasoner, evaluate_affordance
+from physgraph_core.queries import evaluate_affordance
 from physgraph_core.metrics.files import load_ground_truth
 from physgraph_plugins.embedders.text import LexicalTextEmbedder, TextEmbedder
+from physgraph_plugins.reasoners.query_offline import OfflineQueryReasoner
 
 
 def main() -> None:

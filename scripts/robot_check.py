@@ -46,7 +46,7 @@ def lifted(xml: Path, model, height: float = 0.1) -> tuple[int, int]:
 def reexport(run: Path) -> Path:
     """RUN's graph and points through today's ``mujoco`` exporter (position actuators),
     into RUN/robot_check/mujoco; returns the scene file."""
-    from physgraph_core.affordance_query import load_run
+    from physgraph_core.queries import load_run
     from physgraph_core.registry import load_registry
 
     graph, points = load_run(run)

@@ -169,3 +169,11 @@ def conformance_reasoner_litellm(fake_chat_server: FakeChatServer, tmp_path: Pat
     return {"model": "openai/gpt-5", "api_base": fake_chat_server.api_base,
             "api_key_env": FAKE_KEY_ENV, "cache_dir": str(tmp_path / "llm-cache"),
             "backoff_s": 0.0, "timeout_s": 10.0}
+
+
+
+@pytest.fixture
+def conformance_query_reasoner_litellm(conformance_reasoner_litellm: dict[str, object]
+                                       ) -> dict[str, object]:
+    """The litellm query reasoner: the reasoner's fake server and config."""
+    return conformance_reasoner_litellm

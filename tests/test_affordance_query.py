@@ -12,15 +12,15 @@ from pathlib import Path
 
 import pytest
 
-from physgraph_core.affordance_query import (
+from physgraph_core.queries import (
     NoMatchError,
-    OfflineQueryReasoner,
     SceneIndex,
     escape_label,
     evaluate_affordance_run,
     load_run,
 )
 from physgraph_core.errors import InputError
+from physgraph_plugins.reasoners.query_offline import OfflineQueryReasoner
 from physgraph_core.cli.main import main as cli
 from physgraph_core.graph_compact import compact_graph, compact_ids, compact_text
 from physgraph_core.scene_io import graph_to_dict, load_graph, save_graph

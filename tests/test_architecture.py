@@ -1,10 +1,8 @@
 """The layering rules of ``docs/architecture.md``, checked on the source.
 
 The core holds the method and never imports a plugin or the benchmark package: plugins are
-found through the registry, subcommands through the ``physgraph_commands`` hook. The call
-sites that still import a plugin module inside a function are listed here by file and
-module, so the list can only shrink: a new site fails the test, and a removed one fails it
-until it is struck off.
+found through the registry, subcommands through the ``physgraph_commands`` hook. Imports
+inside functions count too.
 """
 
 from __future__ import annotations
@@ -16,12 +14,6 @@ REPO = Path(__file__).resolve().parents[1]
 CORE = REPO / "physgraph_core"
 OUTSIDE = ("physgraph_plugins", "physgraph_bench")
 
-# (file under physgraph_core, imported module): the sites issue 19 has still to move
-KNOWN_SITES = {
-    ("affordance_query.py", "physgraph_plugins.embedders.text"),
-    ("cli/query_cmd.py", "physgraph_plugins.reasoners.litellm_reasoner"),
-    ("cli/query_cmd.py", "physgraph_plugins.reasoners.query_llm"),
-}
 
 
 def _imports(path: Path) -> set[str]:
@@ -35,11 +27,10 @@ def _imports(path: Path) -> set[str]:
     return out
 
 
-def test_the_core_imports_no_plugin_beyond_the_known_sites() -> None:
+def test_the_core_never_imports_a_plugin_or_the_benchmark() -> None:
     sites = {(str(p.relative_to(CORE)), m) for p in sorted(CORE.rglob("*.py"))
              for m in _imports(p) if m.split(".")[0] in OUTSIDE}
-    assert sites - KNOWN_SITES == set(), "the core must reach plugins through the registry"
-    assert KNOWN_SITES - sites == set(), "a site was moved: strike it off KNOWN_SITES"
+    assert sites == set(), "the core reaches plugins through the registry and hooks"
 
 
 def test_the_import_scan_sees_imports_inside_functions(tmp_path: Path) -> None:

@@ -141,7 +141,7 @@ def test_first_party_plugin_conforms(kind, name, tmp_path, request):
     check_plugin(load_registry(), kind, name, overrides, tmp_dir=tmp_path)
 
 
-MODEL_KINDS = ("detector", "embedder", "map", "part_segmenter", "reasoner")
+MODEL_KINDS = ("detector", "embedder", "map", "part_segmenter", "reasoner", "query_reasoner")
 
 
 def _has_fixture(request, name: str) -> bool:

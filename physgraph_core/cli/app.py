@@ -169,7 +169,7 @@ def score(graph: SceneGraph, points: PointSets, truth: GroundTruth, out_dir: Pat
           show: bool) -> tuple[dict[str, Any], list[Path]]:
     """``metrics.json``, after answering the scene's task queries (``affordances.json``)
     with the offline query reasoner; returns the metrics and the answers file, if any."""
-    from ..affordance_query import answer_truth_queries
+    from ..queries import answer_truth_queries
 
     written: list[Path] = []
     with progress_task("scoring", 2 if truth.affordances is not None else 1, show) as task:

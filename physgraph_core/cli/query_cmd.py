@@ -2,7 +2,7 @@
 
 Prints the ranked target part ids, the 3D interaction point, the joint to actuate (type,
 axis, origin, the direction that opens it) and the objects unsafe for the task
-(``physgraph_core.affordance_query``). ``--json`` prints the same as one JSON object.
+(``physgraph_core.queries``). ``--json`` prints the same as one JSON object.
 ``--eval SCENE_DIR`` instead answers every query of SCENE_DIR/gt/affordances.json and
 prints the affordance success (``metrics.affordance``); ``--answers FILE`` also writes the
 answers in the run ``affordances.json`` format that ``physgraph eval`` reads.
@@ -19,28 +19,34 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..affordance_query import (
+from ..errors import ConfigError
+from ..queries import (
     NoMatchError,
-    OfflineQueryReasoner,
     QueryAnswer,
     SceneIndex,
     escape_label,
     evaluate_affordance,
     load_run,
 )
-from ..errors import ConfigError
+from ..registry import load_registry
+
+
+# the command's model flags, as the fields of a query reasoner's config that take them
+MODEL_FLAGS = {"model": "model", "api_base": "api_base", "api_key_env": "api_key_env",
+               "max_retries": "max_retries", "timeout": "timeout_s"}
 
 
 def _reasoner(args: argparse.Namespace) -> Any:
-    if args.reasoner == "offline":
-        return OfflineQueryReasoner()
-    from physgraph_plugins.reasoners.litellm_reasoner import LiteLLMReasonerConfig
-    from physgraph_plugins.reasoners.query_llm import LiteLLMQueryReasoner
+    """The ``query_reasoner`` plugin ``--reasoner`` names, built through the registry;
+    the model flags fill the config fields it has."""
+    import dataclasses
 
-    cfg = LiteLLMReasonerConfig(model=args.model, api_base=args.api_base,
-                                api_key_env=args.api_key_env, max_retries=args.max_retries,
-                                timeout_s=args.timeout)
-    return LiteLLMQueryReasoner(cfg)
+    registry = load_registry()
+    spec = registry.spec("query_reasoner", args.reasoner)
+    fields = {f.name for f in dataclasses.fields(spec.config)}
+    node = {"name": args.reasoner, **{field: getattr(args, flag)
+                                      for flag, field in MODEL_FLAGS.items() if field in fields}}
+    return registry.create("query_reasoner", node, "query_reasoner")
 
 
 def _vec(v: list[float] | None) -> str:
@@ -78,7 +84,8 @@ def main(cmd: str, argv: list[str]) -> int:
     ap.add_argument("run_dir", type=Path, help="a run folder (scene_graph.json, optional "
                     "geometry.npz) or a scene's gt/ folder")
     ap.add_argument("query", nargs="?", default=None, help='the task, e.g. "open the oven door"')
-    ap.add_argument("--reasoner", choices=("offline", "litellm"), default="offline")
+    ap.add_argument("--reasoner", choices=load_registry().names("query_reasoner"),
+                    default="offline", help="an installed query_reasoner plugin")
     ap.add_argument("--top-k", type=int, default=3)
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--viewpoint", type=float, nargs=3, metavar=("X", "Y", "Z"),

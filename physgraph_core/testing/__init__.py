@@ -37,6 +37,7 @@ from .conformance import (
     installed_plugins,
     parametrize_plugins,
 )
+from .query_reasoners import check_query_reasoner
 from .synthetic import (
     cabinet_aabb,
     empty_frame,
@@ -62,6 +63,7 @@ __all__ = [
     "check_map_backend",
     "check_part_segmenter",
     "check_plugin",
+    "check_query_reasoner",
     "check_reasoner",
     "check_render",
     "empty_frame",

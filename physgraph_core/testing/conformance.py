@@ -928,6 +928,10 @@ def check_plugin(registry: Any, kind: str, name: str,
         "part_segmenter": check_part_segmenter,
         "reasoner": check_reasoner,
     }
+    if kind == "query_reasoner":
+        from .query_reasoners import check_query_reasoner
+
+        checks["query_reasoner"] = check_query_reasoner
     if kind == "exporter":
         check_exporter(backend, check_kwargs.pop("graph", None), tmp_dir)
     elif kind == "dataset" and isinstance(backend, SceneCollection):

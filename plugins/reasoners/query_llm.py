@@ -19,19 +19,20 @@ from typing import Any
 
 import jsonschema
 
-from physgraph_core.affordance_query import (
+from physgraph_core.graph_compact import compact_text
+from physgraph_core.interfaces import QueryReasoner
+from physgraph_core.queries import (
     Candidate,
     NoMatchError,
-    OfflineQueryReasoner,
     QueryAnswer,
     SceneIndex,
     build_answer,
     normalise,
     split_verb,
 )
-from physgraph_core.graph_compact import compact_text
 
 from .litellm_reasoner import LiteLLMReasoner, LiteLLMReasonerConfig
+from .query_offline import OfflineQueryReasoner
 from .vlm_answer import AnswerError
 
 QUERY_SCHEMA: dict[str, Any] = {
@@ -93,7 +94,7 @@ def validate_query_answer(value: Any, index: SceneIndex) -> dict[str, Any]:
             "explanation": str(value.get("explanation", ""))}
 
 
-class LiteLLMQueryReasoner:
+class LiteLLMQueryReasoner(QueryReasoner):
     """Compact graph + task to a model via the litellm reasoner; offline fallback."""
 
     name = "litellm"
@@ -133,6 +134,13 @@ class LiteLLMQueryReasoner:
 
 def _owner(index: SceneIndex, part_id: str) -> str:
     return next(o.node.id for o in index.objects if part_id in o.parts)
+
+
+def register(registry) -> None:  # type: ignore[no-untyped-def]
+    registry.register(kind="query_reasoner", name="litellm", factory=LiteLLMQueryReasoner,
+                      config=LiteLLMReasonerConfig, requires=("litellm",),
+                      description="task queries by a model through litellm (the compact "
+                                  "graph and the task), validated; offline fallback")
 
 
 __all__ = ["LiteLLMQueryReasoner", "QUERY_SCHEMA", "query_messages", "validate_query_answer"]
