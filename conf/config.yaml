@@ -10,6 +10,7 @@ defaults:
   - part_segmenter: geometric
   - reasoner: rules
   - exporter: [json, mujoco, urdf, viewer]
+  - pipeline_schema  # PipelineParams (physgraph_core/pipeline/params.py): types and choices
   - override hydra/job_logging: physgraph  # physgraph_core/logs.py
   - _self_
 

@@ -1,6 +1,6 @@
 """Position words for parts laid out in a grid ("top left drawer"): one rule for the
-benchmark's queries (``synth/queries.py``) and the offline query reasoner
-(``affordance_query.py``), so the phrases a scene's ground truth uses are the phrases the
+benchmark's queries (``physgraph_bench/synth/queries.py``) and the query index
+(``queries/index.py``), so the phrases a scene's ground truth uses are the phrases the
 reasoner resolves."""
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -72,6 +72,8 @@ class SceneCollection(ABC):
     build one of these instead of a ``DataSource``; ``physgraph run`` then processes each
     scene into ``scenes/<name>/`` and pools the metrics (``docs/experiments.md``)."""
 
+    root: Path | None = None  # the folder the scenes are in (provenance)
+
     @abstractmethod
     def scene_names(self) -> list[str]:
         """The scenes, in processing order (names are folder-safe)."""
@@ -83,6 +85,8 @@ class SceneCollection(ABC):
 
 class Detector(ABC):
     """Finds object instances in one frame."""
+
+    needs_ground_truth: bool = False  # an oracle: the reader must decode gt id images
 
     @abstractmethod
     def detect(self, frame: Frame) -> list[Detection]: ...
@@ -133,6 +137,8 @@ class MapBackend(ABC):
 class PartSegmenter(ABC):
     """Splits one object's mask in one key frame into part masks."""
 
+    needs_ground_truth: bool = False  # an oracle: the reader must decode gt id images
+
     @abstractmethod
     def segment(self, frame: Frame, object_mask: np.ndarray) -> list[np.ndarray]:
         """Return boolean part masks, disjoint, each inside ``object_mask``."""
@@ -152,6 +158,10 @@ class Reasoner(ABC):
     def set_run_dir(self, run_dir: Path) -> Path | None:
         """Where the run's outputs go: a model-backed reasoner writes its per-call usage
         log there and returns the file; the offline ones write nothing (None)."""
+        return None
+
+    def usage(self) -> dict[str, Any] | None:
+        """A model-backed reasoner's token and cost totals so far; None for offline ones."""
         return None
 
 

@@ -12,7 +12,7 @@ import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, cast, get_args
+from typing import Any, Literal, Union, cast, get_args, overload
 
 import pluggy
 from omegaconf import DictConfig, OmegaConf
@@ -40,6 +40,7 @@ PluginKind = Literal[
     "dataset", "detector", "embedder", "map", "part_segmenter", "reasoner", "query_reasoner",
     "exporter"
 ]
+ConfigNode = Union[DictConfig, dict[str, Any], PluginConfig]  # what create() accepts
 KINDS: tuple[str, ...] = get_args(PluginKind)
 INTERFACE_OF: dict[str, type | tuple[type, ...]] = {
     "dataset": (DataSource, SceneCollection),  # one scene, or many in one run
@@ -156,8 +157,35 @@ class Registry:
             first = str(exc.msg).splitlines()[0]  # OmegaConf appends full_key/object_type lines
             raise ConfigError(f"invalid config value at {full_key!r}: {first}") from None
 
-    def create(self, kind: str, node: DictConfig | dict[str, Any] | PluginConfig,
-               key: str | None = None) -> Any:
+    # one overload per kind, so a caller's type checker knows what it got
+    @overload
+    def create(self, kind: Literal["dataset"], node: ConfigNode,
+               key: str | None = None) -> DataSource | SceneCollection: ...
+    @overload
+    def create(self, kind: Literal["detector"], node: ConfigNode,
+               key: str | None = None) -> Detector: ...
+    @overload
+    def create(self, kind: Literal["embedder"], node: ConfigNode,
+               key: str | None = None) -> Embedder: ...
+    @overload
+    def create(self, kind: Literal["map"], node: ConfigNode,
+               key: str | None = None) -> MapBackend: ...
+    @overload
+    def create(self, kind: Literal["part_segmenter"], node: ConfigNode,
+               key: str | None = None) -> PartSegmenter: ...
+    @overload
+    def create(self, kind: Literal["reasoner"], node: ConfigNode,
+               key: str | None = None) -> Reasoner: ...
+    @overload
+    def create(self, kind: Literal["query_reasoner"], node: ConfigNode,
+               key: str | None = None) -> QueryReasoner: ...
+    @overload
+    def create(self, kind: Literal["exporter"], node: ConfigNode,
+               key: str | None = None) -> Exporter: ...
+    @overload
+    def create(self, kind: str, node: ConfigNode, key: str | None = None) -> Any: ...
+
+    def create(self, kind: str, node: ConfigNode, key: str | None = None) -> Any:
         """Build the backend a config node selects, checking it implements its interface."""
         cfg = self.typed_config(kind, node, key)
         spec = self.spec(kind, cfg.name)
@@ -179,9 +207,13 @@ class Registry:
 
     # -- Hydra ---------------------------------------------------------------------------
     def store_configs(self) -> None:
-        """Put every plugin's config dataclass into Hydra's ConfigStore by kind."""
+        """Put every plugin's config dataclass into Hydra's ConfigStore by kind, and the
+        method's parameters as ``pipeline_schema`` (``pipeline/params.py``)."""
         from hydra.core.config_store import ConfigStore
 
+        from .pipeline.params import store_schema
+
+        store_schema()
         cs = ConfigStore.instance()
         for spec in self.specs():
             node = spec.config(name=spec.name)

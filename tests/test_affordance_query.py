@@ -120,6 +120,7 @@ def _no_model(queries: list[str], texts: list[str]):  # exact-grammar tests need
     raise AssertionError("the embedder should not be needed for the benchmark grammar")
 
 
+@pytest.mark.slow
 def test_paraphrase_uses_minilm(ci_suite: Path) -> None:
     _needs_file_assets(ci_suite)
     index = SceneIndex(*load_run(_scene(ci_suite, "ci_001")))
@@ -130,6 +131,7 @@ def test_paraphrase_uses_minilm(ci_suite: Path) -> None:
         r.answer(index, "fly to the moon")
 
 
+@pytest.mark.slow
 def test_safety_rules(ci_suite: Path) -> None:
     index = SceneIndex(*load_run(_scene(ci_suite, "ci_000")))
     r = OfflineQueryReasoner()

@@ -19,6 +19,7 @@ def ci_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("bench_data")
 
 
+@pytest.mark.slow
 def test_bench_ci_writes_bench_json(tmp_path: Path, ci_data: Path) -> None:
     result = run_bench("ci", tmp_path / "out", data=ci_data, detectors=("oracle",),
                        scaling=False, isolate=False, baseline=("geometric",),
@@ -276,6 +277,7 @@ def test_bench_several_suites_layout(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert set(clash["detectors"]) == {"oracle/geometric", "oracle/oracle"}
 
 
+@pytest.mark.slow
 def test_bench_cli_suites_rows_on_ci(tmp_path: Path, ci_data: Path,
                                      capsys: pytest.CaptureFixture[str]) -> None:
     """``bench --suites ci --rows oracle/oracle``: the real pipeline, the tables printed."""

@@ -53,6 +53,7 @@ def test_demo_end_to_end_finds_drawer_and_door(tmp_path: Path) -> None:
     assert "Loading weights" not in res.stdout + res.stderr
 
 
+@pytest.mark.slow
 def test_run_with_overrides_writes_the_run_directory(small_scene: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     res = _run("run", f"dataset.path={small_scene}", f"hydra.run.dir={out}", "exporter=[json]",
@@ -71,6 +72,7 @@ def test_run_with_overrides_writes_the_run_directory(small_scene: Path, tmp_path
     assert "exporter json" not in res.stderr  # INFO stays in the log; the terminal is quiet
 
 
+@pytest.mark.slow
 def test_multirun_sweeps_a_parameter(small_scene: Path, tmp_path: Path) -> None:
     res = _run("run", "-m", f"dataset.path={small_scene}", f"hydra.sweep.dir={tmp_path}",
                "exporter=[json]", "pipeline.association.lambda_geo=0.1,0.5", "progress=false")
@@ -88,6 +90,9 @@ def test_multirun_sweeps_a_parameter(small_scene: Path, tmp_path: Path) -> None:
         ("detector=nope", "geometric"),  # Hydra lists the options that exist
         ("pipeline.association.delta_s=abc", "delta_s"),
         ("detector.scale=big", "detector.scale"),
+        # the pipeline schema: an Enum choice and a key no parameter has
+        ("pipeline.keyframes.selection=bogus", "expected one of [coverage, largest]"),
+        ("+pipeline.mass.bogus=1", "unknown config key pipeline.mass.bogus"),
     ],
 )
 def test_bad_config_gives_one_clear_message(small_scene: Path, tmp_path: Path, override: str,
@@ -124,6 +129,7 @@ def test_version_is_the_installed_distributions() -> None:
     assert version("physgraph") == physgraph_core.__version__  # pyproject reads it from there
 
 
+@pytest.mark.slow
 def test_bash_completion_completes_subcommands_and_run_overrides(tmp_path: Path) -> None:
     """The script ``physgraph run -sc install=bash`` prints, driven as bash drives it."""
     script = tmp_path / "complete.sh"

@@ -114,6 +114,7 @@ def test_plugins_lists_depth_blobs_from_its_package(plugin_env, work):
     assert "detector" in rows[0] and DIST in rows[0], f"row: {rows[0]!r}\n{_output(proc)}"
 
 
+@pytest.mark.slow
 def test_run_with_the_plugin_detector(plugin_env, work, scene):
     run_dir = work / "run"
     proc = _run([str(BIN / "physgraph"), "run", f"dataset.path={scene}", "detector=depth_blobs",
@@ -150,6 +151,7 @@ def test_bad_plugin_config_value_is_refused(plugin_env, work, scene):
     assert "min_area" in proc.stdout + proc.stderr, _output(proc)
 
 
+@pytest.mark.slow
 def test_the_example_packages_own_tests_pass(plugin_env, work):
     src = work / "src"
     proc = _run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rs"],

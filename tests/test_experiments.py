@@ -47,6 +47,7 @@ def two_scene_suite(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
+@pytest.mark.slow
 def test_same_config_and_data_give_an_identical_scene_graph(serial_sweep: Path,
                                                             small_scene: Path,
                                                             tmp_path: Path) -> None:
@@ -62,6 +63,7 @@ def test_same_config_and_data_give_an_identical_scene_graph(serial_sweep: Path,
     assert prov[0]["config_digest"] != prov[1]["config_digest"]
 
 
+@pytest.mark.slow
 def test_provenance_records_config_seeds_versions_git_and_input_hashes(
         serial_sweep: Path, small_scene: Path) -> None:
     from physgraph_core.provenance import input_digest
@@ -95,6 +97,7 @@ def test_input_digest_changes_with_any_frame(tmp_path: Path, small_scene: Path) 
     assert after["sha256"] != before["sha256"] and after["files"] == before["files"]
 
 
+@pytest.mark.slow
 def test_joblib_launcher_gives_the_serial_results(serial_sweep: Path, small_scene: Path,
                                                   tmp_path: Path) -> None:
     res = _run("run", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
@@ -105,6 +108,7 @@ def test_joblib_launcher_gives_the_serial_results(serial_sweep: Path, small_scen
     assert states == {"done"}
 
 
+@pytest.mark.slow
 def test_ray_launcher_on_a_local_cluster_gives_the_serial_results(
         serial_sweep: Path, small_scene: Path, tmp_path: Path) -> None:
     """The test starts a one-node Ray cluster, sweeps through hydra-ray-launcher onto it,
@@ -131,6 +135,7 @@ def test_ray_launcher_on_a_local_cluster_gives_the_serial_results(
                        env={**os.environ, **env})
 
 
+@pytest.mark.slow
 def test_a_failed_run_is_recorded_and_the_others_finish(small_scene: Path,
                                                         tmp_path: Path) -> None:
     """Through joblib: the runs happen in worker processes, the exit status and
@@ -154,6 +159,7 @@ def test_a_failed_run_is_recorded_and_the_others_finish(small_scene: Path,
     assert "failed" in table and "scene folder not found" in table
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(small_scene: Path,
                                                                     tmp_path: Path) -> None:
     args = ("run", "-m", f"dataset.path={small_scene}", f"hydra.sweep.dir={tmp_path}",
@@ -199,6 +205,7 @@ def test_a_run_on_data_without_ground_truth_writes_no_metrics(small_scene: Path,
     assert json.loads((run / "status.json").read_text())["state"] == "done"
 
 
+@pytest.mark.slow
 def test_a_secret_in_the_config_is_in_no_output_file(small_scene: Path, tmp_path: Path) -> None:
     res = _run("run", f"dataset.path={small_scene}", f"hydra.run.dir={tmp_path}",
                "exporter=[json]", "progress=false", "+api_token=sk-not-for-files",
@@ -238,6 +245,7 @@ def test_secrets_never_reach_provenance_and_the_digest_ignores_non_results(
     assert git_revision(other) is None
 
 
+@pytest.mark.slow
 def test_a_dataset_level_run_processes_every_scene_and_pools(two_scene_suite: Path,
                                                              tmp_path: Path) -> None:
     res = _run("run", "dataset=suite", f"dataset.path={two_scene_suite}",
@@ -259,6 +267,7 @@ def test_a_dataset_level_run_processes_every_scene_and_pools(two_scene_suite: Pa
     assert all(len(h) == 64 for h in prov["input"]["scenes"].values())
 
 
+@pytest.mark.slow
 def test_a_failed_scene_is_recorded_the_rest_finish_and_a_rerun_resumes(
         two_scene_suite: Path, tmp_path: Path) -> None:
     suite = tmp_path / "suite"
@@ -288,6 +297,7 @@ EXPERIMENTS = sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "expe
                      .glob("*.yaml"))
 
 
+@pytest.mark.slow
 def test_experiment_presets_compose_and_name_real_metrics(two_scene_suite: Path,
                                                           tmp_path: Path) -> None:
     """Every preset composes onto the suite reader, its report columns are metrics a

@@ -149,6 +149,7 @@ def test_pretrained_backbone_loads_exactly():
         PerceptionNet(path.parent / "nope.pth")
 
 
+@pytest.mark.slow
 def test_training_loss_decreases(full_run):
     losses = full_run.losses
     assert len(losses) == 30 and full_run.complete
@@ -160,6 +161,7 @@ def test_training_loss_decreases(full_run):
     assert full_run.checkpoint is not None and full_run.checkpoint.is_file()
 
 
+@pytest.mark.slow
 def test_training_is_deterministic_and_resumes_exactly(full_run, tmp_path):
     cfg = _cfg(tmp_path)
     first = train(cfg, _source(), progress=False, stop_after=15)  # "interrupted" at step 15
@@ -176,6 +178,7 @@ def test_training_is_deterministic_and_resumes_exactly(full_run, tmp_path):
         train(_cfg(tmp_path, lr=1e-3), _source(), progress=False, stop_after=0)
 
 
+@pytest.mark.slow
 def test_onnx_export_matches_torch(full_run, tmp_path):
     pytest.importorskip("onnxruntime")
     from physgraph_plugins.learned.export import (

@@ -116,6 +116,7 @@ def test_readers_refuse_a_run_that_did_not_finish(tmp_path: Path) -> None:
     require_done(tmp_path)
 
 
+@pytest.mark.slow
 def test_a_rerun_with_fewer_exporters_keeps_no_stale_export(small_scene: Path,
                                                             tmp_path: Path) -> None:
     out = tmp_path / "run"

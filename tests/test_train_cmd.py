@@ -71,6 +71,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
             "card": json.loads((run / "model.json").read_text())}
 
 
+@pytest.mark.slow
 def test_writes_model_and_card_that_match(runs) -> None:
     run: Path = runs["run"]
     card = runs["card"]
@@ -87,6 +88,7 @@ def test_writes_model_and_card_that_match(runs) -> None:
     assert out[0].shape == (1, 1, 12, 16)
 
 
+@pytest.mark.slow
 def test_card_names_the_data_and_the_recipe(runs) -> None:
     card = runs["card"]
     data = card["data"]

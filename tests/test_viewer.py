@@ -193,6 +193,7 @@ def _run_chromium(page: Path, *args: str, tmp: Path) -> subprocess.CompletedProc
     return subprocess.run(cmd, capture_output=True, text=True, timeout=180)
 
 
+@pytest.mark.slow
 def test_browser_renders_without_errors(page: Path, tmp_path) -> None:
     proc = _run_chromium(page, "--dump-dom", tmp=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -209,6 +210,7 @@ def test_browser_renders_without_errors(page: Path, tmp_path) -> None:
     assert html.escape(HOSTILE, quote=False) in proc.stdout and HOSTILE not in proc.stdout
 
 
+@pytest.mark.slow
 def test_browser_screenshot_is_not_blank(page: Path, tmp_path) -> None:
     import cv2  # opencv-python-headless: a core dependency
 
@@ -265,6 +267,7 @@ def test_the_figure_has_a_colour_toggle_and_a_slider_per_joint() -> None:
     assert fig.data[door_trace].name == "wood" and len(sliders[0].steps) == 9
 
 
+@pytest.mark.slow
 def test_browser_clicks_every_button_and_slider_step_without_errors(page: Path,
                                                                     tmp_path) -> None:
     selftest = tmp_path / "selftest.html"  # the same page, asked to run its self-test

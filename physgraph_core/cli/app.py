@@ -25,7 +25,7 @@ from ..errors import ConfigError, InputError
 from ..interfaces import DataSource, SceneCollection
 from ..metrics import GroundTruth, evaluate_job, load_ground_truth
 from ..metrics.pooled import pool_metrics
-from ..pipeline.params import PipelineParams, check_params
+from ..pipeline.params import PipelineParams, check_params, unknown_key
 from ..pipeline.run import Components, build_scene_graph
 from ..point_sets import PointSets, graph_points, save_points
 from ..progress import progress_task
@@ -68,6 +68,10 @@ STAGES = ("detector", "embedder", "map", "part_segmenter", "reasoner")
 
 def pipeline_params(cfg: DictConfig) -> PipelineParams:
     """The ``pipeline`` node, validated against ``PipelineParams`` (names the bad key)."""
+    bad = unknown_key(cfg.get("pipeline") or {})
+    if bad is not None:
+        raise ConfigError(f"unknown config key {bad}: not a pipeline parameter "
+                          "(physgraph_core/pipeline/params.py)")
     try:
         merged = OmegaConf.merge(OmegaConf.structured(PipelineParams), cfg.get("pipeline") or {})
         params: PipelineParams = OmegaConf.to_object(merged)  # type: ignore[assignment]
@@ -107,8 +111,7 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
     params = pipeline_params(cfg)
     seed_everything(params.seed)
     components, exporters = build_components(cfg, registry)
-    root = getattr(source, "root", None)
-    scene_dir = Path(root) if root is not None else None
+    scene_dir = Path(source.root) if source.root is not None else None
     truth = ground_truth_of(source, scene_dir)
     usage_file = components.reasoner.set_run_dir(out_dir)  # a model reasoner's call log
     run_info: dict[str, Any] = {}
@@ -201,9 +204,8 @@ def run_collection(cfg: DictConfig, scenes: SceneCollection, out_dir: Path,
         digest, started = "", time.perf_counter()
         try:
             source = scenes.open(name)
-            root = getattr(source, "root", None)
             digest = config_digest(config, drop=("dataset.scenes",), scene=name,
-                                   input=input_fingerprint(root))
+                                   input=input_fingerprint(source.root))
             if is_done(scene_dir, digest):
                 log.info("scene %s: done before, kept", name)
             else:
@@ -254,7 +256,7 @@ def collection_provenance(config: dict[str, Any], scenes: SceneCollection, out_d
         for key in cache:
             cache[key] += int((scene.get("llm_cache") or {}).get(key, 0))
     record = run_provenance(config, None, {})
-    record["input"] = {"root": str(getattr(scenes, "root", "")), "scenes": inputs}
+    record["input"] = {"root": str(scenes.root or ""), "scenes": inputs}
     record["llm_cache"] = cache
     return record
 

@@ -6,7 +6,10 @@ the key frames' ``selection`` (see ``keyframes.py``).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, get_type_hints
 
 
 @dataclass
@@ -23,7 +26,23 @@ class AssociationParams:
     pose_jump_deg: float = 45.0  # ... as are turns larger than this (perception.pose_jumps)
 
 
-KEYFRAME_SELECTIONS = ("coverage", "largest")
+class KeyframeSelection(str, Enum):
+    """How an object's key frames are chosen (``keyframes.py``). Members are named as the
+    config spells them: OmegaConf matches an Enum value by its member's name."""
+
+    coverage = "coverage"  # the largest mask, then the views adding the most unseen surface
+    largest = "largest"  # the paper's largest masks
+
+
+class MassModel(str, Enum):
+    """Which mass model applies (``material_field.py``); named as the config spells it."""
+
+    auto = "auto"  # shells (the reasoner gives a wall thickness) by surface, else voxels
+    voxel = "voxel"  # always the paper's occupied voxel volume
+
+
+KEYFRAME_SELECTIONS = tuple(e.value for e in KeyframeSelection)
+MASS_MODELS = tuple(e.value for e in MassModel)
 
 
 @dataclass
@@ -39,11 +58,8 @@ class KeyframeParams:
     candidates: int = 10
     # largest: the paper's largest masks; coverage: the largest, then the views that
     # add the most unseen surface (keyframes.py)
-    selection: str = "coverage"
+    selection: KeyframeSelection = KeyframeSelection.coverage
     coverage_voxel_m: float = 0.05  # voxel size the coverage counts surface in
-
-
-MASS_MODELS = ("auto", "voxel")
 
 
 @dataclass
@@ -51,8 +67,9 @@ class MassParams:
     n_voxels: int = 64  # N_v: voxels sampled inside each object's AABB
     knn: int = 8  # neighbours searched when propagating materials to hidden Gaussians
     visibility_tolerance: float = 0.03  # metres: depth test margin for visibility
-    model: str = "auto"  # "auto": shell mass when the reasoner gives a wall thickness, else
-    #                      voxel mass; "voxel": always the paper's occupied voxel volume
+    # auto: shell mass when the reasoner gives a wall thickness, else voxel mass;
+    # voxel: always the paper's occupied voxel volume
+    model: MassModel = MassModel.auto
     surface_cell_m: float = 0.02  # grid cell on which the seen surface area is measured
     thickness_range: tuple[float, float] = (0.5, 1.5)  # wall thickness uncertainty (factors)
 
@@ -125,9 +142,38 @@ def check_params(params: PipelineParams) -> None:
     if not 0 < lo <= 1 <= hi:
         raise ConfigError("pipeline.mass.thickness_range must be [low, high] with "
                           f"0 < low <= 1 <= high, got {[lo, hi]}")
+    # the string choices are Enums: Hydra refuses another value when it composes the
+    # config (the ``pipeline_schema`` ConfigStore node); a params object built in Python
+    # is checked here
     if params.keyframes.selection not in KEYFRAME_SELECTIONS:
         raise ConfigError(f"pipeline.keyframes.selection must be one of "
                           f"{list(KEYFRAME_SELECTIONS)}, got {params.keyframes.selection!r}")
     if params.mass.model not in MASS_MODELS:
         raise ConfigError(f"pipeline.mass.model must be one of {list(MASS_MODELS)}, "
                           f"got {params.mass.model!r}")
+
+
+def unknown_key(node: Any, cls: type = PipelineParams, prefix: str = "pipeline") -> str | None:
+    """The first key of a config ``node`` that ``cls`` (a params dataclass, nested) has no
+    field for: Hydra's ``+pipeline.bogus=1`` adds one even to a schema node, and a key no
+    code reads must be refused, not ignored."""
+    types = get_type_hints(cls)  # the annotations resolved (this module defers them)
+    for key in node.keys():
+        if str(key) not in types:
+            return f"{prefix}.{key}"
+        sub, value = types[str(key)], node[key]
+        if dataclasses.is_dataclass(sub) and hasattr(value, "keys"):
+            found = unknown_key(value, sub, f"{prefix}.{key}")
+            if found:
+                return found
+    return None
+
+
+def store_schema() -> None:
+    """``PipelineParams`` as Hydra's ``pipeline_schema`` (``conf/config.yaml`` lists it
+    first), so Hydra checks every ``pipeline.*`` key's type and Enum value when it
+    composes a run; ``check_params`` then checks the ranges."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name="pipeline_schema", node=PipelineParams,
+                                 package="pipeline")

@@ -41,8 +41,7 @@ class Components:
 
     def need_ground_truth_ids(self) -> bool:
         """Whether a backend reads the frames' ground-truth id images (oracles do)."""
-        return any(getattr(c, "needs_ground_truth", False)
-                   for c in (self.detector, self.part_segmenter))
+        return self.detector.needs_ground_truth or self.part_segmenter.needs_ground_truth
 
 
 class SceneGraphBuilder:
@@ -122,9 +121,8 @@ class SceneGraphBuilder:
         if fallbacks:  # a model reasoner's failed answers, each in the graph's provenance
             log.warning("physgraph: warning: %d reasoner answers fell back to the rules "
                         "(provenance: reasoner_fallbacks)", len(fallbacks))
-        usage = getattr(c.reasoner, "usage", None)
-        if callable(usage):  # a model-backed reasoner's token and cost totals
-            totals = usage()
+        totals = c.reasoner.usage()
+        if totals is not None:  # a model-backed reasoner's token and cost totals
             self.run_info["reasoner_usage"] = {k: v for k, v in totals.items()
                                                if k != "records"}
         return SceneGraph(objects, edges, provenance)
@@ -135,9 +133,8 @@ def build_scene_graph(source: DataSource, components: Components,
                       run_info: dict[str, Any] | None = None) -> SceneGraph:
     """Run every stage over ``source``; the graph's provenance records counts and
     parameters, ``run_info`` (when given) receives the timings and reasoner usage."""
-    up = np.asarray(getattr(source, "up", np.array([0.0, 0.0, 1.0])), dtype=np.float64)
-    if hasattr(source, "load_gt_ids"):  # skip decoding id images nobody reads
-        source.load_gt_ids = components.need_ground_truth_ids()
+    up = np.asarray(source.up, dtype=np.float64)
+    source.load_gt_ids = components.need_ground_truth_ids()  # skip id images nobody reads
     builder = SceneGraphBuilder(components, params, up, frame_lookup=source.frame)
     with progress_task("perception", len(source), progress) as task:
         for frame in source:

@@ -79,7 +79,7 @@ def evaluate_affordance(graph: SceneGraph, points: PointSets | None, truth: Any,
     out = affordance_metrics(truth.affordances, answers, points_by_part(graph, points),
                              points_by_part(truth.graph, truth.points))
     out["answers"] = records
-    out["reasoner"] = getattr(reasoner, "name", type(reasoner).__name__)
+    out["reasoner"] = reasoner.name
     return out
 
 
