@@ -20,6 +20,7 @@ __all__ = [
     "MAX_TRANSLATION_M", "check_rigid",
     "dominant_plane",
     "fit_plane",
+    "in_plane_axes",
     "look_at",
     "normals_from_depth",
     "pixel_rays",
@@ -277,3 +278,12 @@ def look_at(eye: np.ndarray | list[float], target: np.ndarray | list[float],
     pose = np.eye(4)
     pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, y, z, eye
     return pose
+
+
+def in_plane_axes(normal: np.ndarray, up: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal and vertical unit directions in a part's plane (camera x if level)."""
+    h = np.cross(up, normal)
+    if np.linalg.norm(h) < 0.3:  # a level surface: use the camera's x axis
+        h = pose[:3, 0] - (pose[:3, 0] @ normal) * normal
+    h = h / np.linalg.norm(h)
+    return h, np.cross(normal, h)

@@ -16,15 +16,24 @@ OUTSIDE = ("physgraph_plugins", "physgraph_bench")
 
 
 
-def _imports(path: Path) -> set[str]:
-    """Every module an ``import`` or ``from ... import`` in the file names (any depth)."""
+def _imports(path: Path, package: str | None = None) -> set[str]:
+    """Every module an ``import`` or ``from ... import`` in the file names (any depth);
+    relative ones resolved when the file's ``package`` is given."""
     out: set[str] = set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
         if isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             out.add(node.module)
+        elif isinstance(node, ast.ImportFrom) and node.level > 0 and package:
+            base = package.split(".")[:len(package.split(".")) - (node.level - 1)]
+            out.add(".".join(base + ([node.module] if node.module else [])))
     return out
+
+
+def _package_of(path: Path) -> str:
+    """The package a module file belongs to (``__init__.py``: its own folder's)."""
+    return ".".join(path.relative_to(REPO).parent.parts)
 
 
 def test_the_core_never_imports_a_plugin_or_the_benchmark() -> None:
@@ -33,11 +42,20 @@ def test_the_core_never_imports_a_plugin_or_the_benchmark() -> None:
     assert sites == set(), "the core reaches plugins through the registry and hooks"
 
 
+def test_the_pipeline_never_uses_the_plugin_toolkit() -> None:
+    """``toolkit/`` serves plugins; the method's own stages do not depend on it."""
+    for path in sorted((CORE / "pipeline").rglob("*.py")):
+        used = {m for m in _imports(path, _package_of(path))
+                if m.startswith("physgraph_core.toolkit")}
+        assert not used, (str(path.relative_to(REPO)), used)
+
+
 def test_the_import_scan_sees_imports_inside_functions(tmp_path: Path) -> None:
     src = tmp_path / "m.py"
     src.write_text("import os\n\ndef f():\n    from physgraph_plugins.x import y\n"
                    "    import physgraph_bench.z\n    from . import local\n")
     assert _imports(src) == {"os", "physgraph_plugins.x", "physgraph_bench.z"}
+    assert _imports(src, "physgraph_core.pipeline") >= {"physgraph_core.pipeline"}
 
 
 def _family_of(path: Path, node: ast.stmt) -> list[str]:

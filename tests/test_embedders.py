@@ -18,7 +18,7 @@ import pytest
 
 from physgraph_core.errors import ConfigError
 from physgraph_core.metrics.labels import in_top_k, lexical_similarity
-from physgraph_core.pipeline.features import masked_average_pool
+from physgraph_core.toolkit.features import masked_average_pool
 from physgraph_core.registry import load_registry
 from physgraph_core.testing import check_embedder
 from physgraph_core.types import Detection, Frame, Intrinsics

@@ -13,7 +13,7 @@ import pytest
 from fixtures_onnx import YOLO_VOCABULARY, OnnxModels, build_yolo
 
 from physgraph_core.errors import ConfigError
-from physgraph_core.pipeline.features import l2_normalize, masked_average_pool
+from physgraph_core.toolkit.features import l2_normalize, masked_average_pool
 from physgraph_core.registry import load_registry
 from physgraph_core.types import Detection, Frame, Intrinsics
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..geometry import backproject, dominant_plane, transform_points
+from ..geometry import backproject, dominant_plane, in_plane_axes, transform_points
 from ..types import AABB, Frame, PartView, ReasoningView
 
 
@@ -43,15 +43,6 @@ def lift_pixels(frame: Frame, mask: np.ndarray, pixels: np.ndarray, window: int 
         cam = np.array([(u - K.cx) / K.fx * z, (v - K.cy) / K.fy * z, z])
         out[i] = transform_points(frame.pose, cam[None])[0]
     return out
-
-
-def in_plane_axes(normal: np.ndarray, up: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Horizontal and vertical unit directions in a part's plane (camera x if level)."""
-    h = np.cross(up, normal)
-    if np.linalg.norm(h) < 0.3:  # a level surface: use the camera's x axis
-        h = pose[:3, 0] - (pose[:3, 0] @ normal) * normal
-    h = h / np.linalg.norm(h)
-    return h, np.cross(normal, h)
 
 
 def part_view(frame: Frame, mask: np.ndarray, index: int, up: np.ndarray,

@@ -19,7 +19,7 @@ from scipy import ndimage
 
 from physgraph_core.geometry import pixel_rays, transform_points
 from physgraph_core.interfaces import Detector, PluginConfig
-from physgraph_core.segmentation import adjacent_pairs, chromaticity, edge_pixels, segments
+from physgraph_core.toolkit.segmentation import adjacent_pairs, chromaticity, edge_pixels, segments
 from physgraph_core.types import Detection, Frame
 
 

@@ -27,7 +27,7 @@ import numpy as np
 from physgraph_core.errors import ConfigError
 from physgraph_core.interfaces import Embedder, PluginConfig
 from physgraph_core.optional import require
-from physgraph_core.pipeline.features import l2_normalize
+from physgraph_core.toolkit.features import l2_normalize
 from physgraph_core.types import Detection, Frame
 
 from .dino import hf_model_dir, image_norm, torch_device

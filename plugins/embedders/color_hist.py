@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from physgraph_core.interfaces import Embedder, PluginConfig
-from physgraph_core.pipeline.features import code_histograms
+from physgraph_core.toolkit.features import code_histograms
 from physgraph_core.types import Detection, Frame
 
 

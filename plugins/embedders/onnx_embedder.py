@@ -27,7 +27,7 @@ import numpy as np
 
 from physgraph_core.errors import ConfigError, InputError
 from physgraph_core.interfaces import Embedder, PluginConfig
-from physgraph_core.pipeline.features import l2_normalize
+from physgraph_core.toolkit.features import l2_normalize
 from physgraph_core.types import Detection, Frame
 
 from ..onnx_session import numpy_type, open_session, pick_name, static_dim

@@ -28,7 +28,7 @@ from scipy import ndimage
 from physgraph_core.errors import ConfigError
 from physgraph_core.geometry import normals_from_depth
 from physgraph_core.interfaces import PartSegmenter
-from physgraph_core.segmentation import edge_pixels
+from physgraph_core.toolkit.segmentation import edge_pixels
 from physgraph_core.types import Frame
 
 from .detector import LearnedConfig

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from physgraph_core.errors import ConfigError
-from physgraph_core.pipeline.visual_prompt import in_plane_axes
+from physgraph_core.geometry import in_plane_axes
 from physgraph_core.types import PartAnswer, PartView, ReasoningView, ViewAnswer
 
 from ..reasoners.rules import (UNINFORMATIVE_LABELS, RulesReasoner, RulesReasonerConfig, _door,

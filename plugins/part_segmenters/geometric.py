@@ -17,7 +17,7 @@ from scipy import ndimage
 
 from physgraph_core.geometry import normals_from_depth
 from physgraph_core.interfaces import PartSegmenter, PluginConfig
-from physgraph_core.segmentation import (chromaticity, crease_pixels, edge_pixels, merge_small,
+from physgraph_core.toolkit.segmentation import (chromaticity, crease_pixels, edge_pixels, merge_small,
                                          segments)
 from physgraph_core.types import Frame
 

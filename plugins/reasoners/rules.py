@@ -19,8 +19,8 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
+from physgraph_core.geometry import in_plane_axes
 from physgraph_core.interfaces import PluginConfig, Reasoner
-from physgraph_core.pipeline.visual_prompt import in_plane_axes
 from physgraph_core.types import Material, PartAnswer, PartView, ReasoningView, RelationQuery, ViewAnswer
 
 
