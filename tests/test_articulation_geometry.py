@@ -193,7 +193,7 @@ def _frame(depth: np.ndarray) -> Frame:
 
 
 def test_front_cut_off_by_the_border_or_an_occluder_is_seen_only_in_part() -> None:
-    from physgraph_plugins.reasoners.rules import _cut_off
+    from physgraph_plugins.reasoners.rules_fronts import cut_off
 
     depth = np.full((40, 40), 2.0)
     mask = np.zeros((40, 40), bool)
@@ -202,16 +202,16 @@ def test_front_cut_off_by_the_border_or_an_occluder_is_seen_only_in_part() -> No
     part.mask = mask
     view = ReasoningView("1", "cabinet", _frame(depth), mask.copy(), [part],
                          AABB(np.zeros(3), np.ones(3)), UP)
-    assert not _cut_off(part, view)
+    assert not cut_off(part, view)
     occluded = depth.copy()
     occluded[5:25, 30:36] = 1.0  # a nearer object right of the front
     view.frame = _frame(occluded)
-    assert _cut_off(part, view)
+    assert cut_off(part, view)
     edge = np.zeros((40, 40), bool)
     edge[10:20, 0:20] = True  # touching the image's left border
     part.mask = edge
     view.frame = _frame(depth)
-    assert _cut_off(part, view)
+    assert cut_off(part, view)
 
 
 def test_moulded_handle_decides_the_hinge_side_of_a_door_leaf() -> None:
@@ -285,7 +285,7 @@ def _grid(lo, hi, step: float = 0.02) -> np.ndarray:
 
 
 def test_an_open_door_is_hinged_on_the_edge_that_meets_the_body() -> None:
-    from physgraph_plugins.reasoners.rules import _contact_side
+    from physgraph_plugins.reasoners.rules_fronts import contact_side
 
     # a door open 45 degrees about the vertical line x = y = 0, the body's front face
     # along x > 0 at y = 0 behind it
@@ -297,18 +297,18 @@ def test_an_open_door_is_hinged_on_the_edge_that_meets_the_body() -> None:
     body = _part(1, [0.3, 0.0, 0.5], [0, -1, 0], (0.6, 1.0))
     body.points = _grid((0.01, 0.0, 0.0), (0.6, 0.0, 1.0))
     h_axis = np.array([-np.sqrt(0.5), -np.sqrt(0.5), 0.0])  # along the leaf, away from the hinge
-    assert _contact_side(door, [body], h_axis) == -1.0
-    assert _contact_side(door, [body], -h_axis) == 1.0
+    assert contact_side(door, [body], h_axis) == -1.0
+    assert contact_side(door, [body], -h_axis) == 1.0
     # closed, with the carcass along both of its sides: no side stands out
     closed = _part(0, [0.0, -0.02, 0.5], [0, -1, 0], (0.5, 1.0))
     closed.points = _grid((-0.25, -0.02, 0.0), (0.25, -0.02, 1.0))
     frame_ = _part(1, [0.0, 0.0, 0.5], [0, 0, 1], (0.6, 0.02))
     frame_.points = np.r_[_grid((-0.3, 0.0, 0.0), (-0.26, 0.0, 1.0)), _grid((0.26, 0.0, 0.0), (0.3, 0.0, 1.0))]
-    assert _contact_side(closed, [frame_], np.array([1.0, 0.0, 0.0])) is None
+    assert contact_side(closed, [frame_], np.array([1.0, 0.0, 0.0])) is None
     # a leaf beside it, parallel (a double door's other leaf), is not where a hinge is
     other = _part(2, [0.5, -0.02, 0.5], [0, -1, 0], (0.5, 1.0))
     other.points = _grid((0.26, -0.02, 0.0), (0.76, -0.02, 1.0))
-    assert _contact_side(closed, [other], np.array([1.0, 0.0, 0.0])) is None
+    assert contact_side(closed, [other], np.array([1.0, 0.0, 0.0])) is None
 
 
 def test_a_drawer_pulled_out_in_front_of_the_top_is_an_open_drawer() -> None:
@@ -367,20 +367,20 @@ def test_a_cut_off_short_front_is_a_door_on_a_fridge_and_a_drawer_on_a_counter()
 
 
 def test_a_patch_under_15_cm_is_no_front() -> None:
-    from physgraph_plugins.reasoners.rules import _is_panel
+    from physgraph_plugins.reasoners.rules_fronts import is_panel
 
-    assert not _is_panel(_part(0, [0, 0, 0], [0, -1, 0], (0.12, 0.09)))
-    assert _is_panel(_part(0, [0, 0, 0], [0, -1, 0], (0.38, 0.09)))
+    assert not is_panel(_part(0, [0, 0, 0], [0, -1, 0], (0.12, 0.09)))
+    assert is_panel(_part(0, [0, 0, 0], [0, -1, 0], (0.38, 0.09)))
 
 
 def test_a_hinge_at_a_single_outstanding_corner_runs_along_its_upright_side() -> None:
-    from physgraph_plugins.reasoners.rules import _hinge
+    from physgraph_plugins.reasoners.rules_fronts import hinge
 
     # a door open part-way, its lower half out of view: the polygon's corner farthest
     # along -x is alone there; of its two sides, the upright one is the hinge
     v = [[0.0, -0.3, 1.0], [-0.2, -0.1, 1.0], [-0.2, -0.1, 0.6], [0.3, -0.2, 0.6]]
     part = _part(0, np.mean(v, 0), [np.sqrt(0.5), -np.sqrt(0.5), 0.0], (0.3, 0.4), v)
-    s, e = _hinge(part, np.array([-1.0, 0.0, 0.0]), part.normal)
+    s, e = hinge(part, np.array([-1.0, 0.0, 0.0]), part.normal)
     assert {s, e} == {1, 2}
 
 

@@ -39,8 +39,8 @@ from physgraph_core.errors import ConfigError
 from physgraph_core.geometry import in_plane_axes
 from physgraph_core.types import PartAnswer, PartView, ReasoningView, ViewAnswer
 
-from ..reasoners.rules import (UNINFORMATIVE_LABELS, RulesReasoner, RulesReasonerConfig, _door,
-                               _edge_along, _front_normal, _hinge)
+from ..reasoners.rules import UNINFORMATIVE_LABELS, RulesReasoner, RulesReasonerConfig
+from ..reasoners.rules_fronts import door_answer, edge_along, front_normal, hinge
 from .runtime import FrameOutputs, best_class, get_runtime, resolve_model_path
 
 __all__ = ["LearnedRulesConfig", "LearnedRulesReasoner", "PartEvidence", "ViewEvidence",
@@ -118,22 +118,22 @@ def motion_answer(view: ReasoningView, part: PartView, motion: str, label: str,
         toward = view.frame.pose[:3, :3] @ np.asarray(HINGE_DIRECTIONS[motion])
         toward = toward - float(toward @ part.normal) * part.normal
         if float(np.linalg.norm(toward)) < 1e-3:  # seen edge-on: no side to pick
-            return _door(i, None, label)
-        return _door(i, _hinge(part, toward, part.normal), label)
+            return door_answer(i, None, label)
+        return door_answer(i, hinge(part, toward, part.normal), label)
     if motion == "turn_normal":  # a cap turns about the up axis (the rules' cue)
         return PartAnswer(i, label, "revolute", spin_axis="up" if label == "cap" else "normal")
     if motion == "slide_normal":
         up = view.up / np.linalg.norm(view.up)
         if abs(float(part.normal @ up)) > level_cos and label != "button":
-            edge = _edge_along(part, _front_normal(view, up))
+            edge = edge_along(part, front_normal(view, up))
             if edge is not None:
                 return PartAnswer(i, label, "prismatic", slide_edge=edge)
         return PartAnswer(i, label, "prismatic")  # no slide edge: along the normal
     if motion == "slide_plane":
         h_axis, v_axis = in_plane_axes(part.normal, view.up / np.linalg.norm(view.up),
                                        view.frame.pose)
-        edge = _edge_along(part, h_axis)
-        edge = _edge_along(part, v_axis) if edge is None else edge
+        edge = edge_along(part, h_axis)
+        edge = edge_along(part, v_axis) if edge is None else edge
         return None if edge is None else PartAnswer(i, label, "prismatic", slide_edge=edge)
     return None
 
