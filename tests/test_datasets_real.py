@@ -17,7 +17,7 @@ from test_datasets import raises_input
 from physgraph_core.errors import ConfigError
 from physgraph_core.geometry import backproject
 from physgraph_core.registry import Registry
-from physgraph_core.testing.conformance import check_dataset
+from physgraph_core.testing import check_dataset
 from physgraph_core.types import Intrinsics
 from physgraph_plugins import datasets
 from physgraph_plugins.datasets.multiscan import read_multiscan_annotation

@@ -29,7 +29,7 @@ import pytest
 from physgraph_core.point_sets import graph_points, save_points
 from physgraph_core.scene_io import load_graph, save_graph
 from physgraph_core.testing import synthetic
-from physgraph_core.testing.conformance import check_exporter
+from physgraph_core.testing import check_exporter
 from physgraph_core.types import Material
 
 pytest.importorskip("plotly")

@@ -22,22 +22,15 @@ Every ``check_*`` raises ``AssertionError`` naming the backend, the call and the
 rule. See ``docs/writing-a-plugin.md``.
 """
 
-from .conformance import (
-    MOTIONS,
-    check_dataset,
-    check_detector,
-    check_embedder,
-    check_exporter,
-    check_gaussians,
-    check_map_backend,
-    check_part_segmenter,
-    check_plugin,
-    check_reasoner,
-    check_render,
-    installed_plugins,
-    parametrize_plugins,
-)
-from .query_reasoners import check_query_reasoner
+from .common import MOTIONS
+from .conformance import check_plugin, installed_plugins, parametrize_plugins
+from .datasets import check_dataset
+from .detectors import check_detector
+from .embedders import check_embedder
+from .exporters import check_exporter
+from .maps import check_gaussians, check_map_backend, check_render
+from .part_segmenters import check_part_segmenter
+from .reasoners import check_query_reasoner, check_reasoner
 from .synthetic import (
     cabinet_aabb,
     empty_frame,
