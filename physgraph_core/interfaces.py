@@ -62,6 +62,13 @@ class DataSource(ABC):
         for i in range(len(self)):
             yield self.frame(i)
 
+    def camera_poses(self) -> np.ndarray:
+        """(N, 4, 4) camera-to-world poses of the frames in order (the viewer's camera
+        path); readers with a pose file answer without decoding any image."""
+        if len(self) == 0:
+            return np.zeros((0, 4, 4))
+        return np.stack([np.asarray(self.frame(i).pose, np.float64) for i in range(len(self))])
+
     def ground_truth(self) -> SceneGraph | None:
         """The scene's ground-truth graph, where the data carries one."""
         return None

@@ -148,6 +148,7 @@ def test_safety_rules(ci_suite: Path) -> None:
 # --- the CLI --------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_cli_query(ci_suite: Path, capsys: pytest.CaptureFixture[str]) -> None:
     _needs_file_assets(ci_suite)
     gt = _scene(ci_suite, "ci_001")

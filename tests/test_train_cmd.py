@@ -112,6 +112,7 @@ def test_card_names_the_data_and_the_recipe(runs) -> None:
     assert json.loads((folder / "gt" / "recipe.json").read_text())["seed"] == 10001
 
 
+@pytest.mark.slow
 def test_rerun_into_the_same_folder_resumes(runs) -> None:
     first, card = runs["first"], runs["card"]
     assert first["steps_done"] == 2 and first["complete"] is False
@@ -123,6 +124,7 @@ def test_rerun_into_the_same_folder_resumes(runs) -> None:
     assert json.loads((runs["run"] / "status.json").read_text())["state"] == "done"
 
 
+@pytest.mark.slow
 def test_dev_metrics_from_the_exported_model(runs) -> None:
     card = runs["card"]
     dev = card["metrics"]["dev"]
@@ -134,6 +136,7 @@ def test_dev_metrics_from_the_exported_model(runs) -> None:
     assert set(metrics) == {"dev"} and metrics["dev"]["n_frames"] == 2
 
 
+@pytest.mark.slow
 def test_more_steps_into_a_finished_folder_names_the_key(runs, capsys) -> None:
     # the lr schedule's length is part of the checkpoint: another needs another folder
     with pytest.raises(SystemExit) as exc:
@@ -208,6 +211,7 @@ class _Oracle:
         return [out[name] for name in names]
 
 
+@pytest.mark.slow
 def test_evaluation_scores_an_oracle_perfectly(runs) -> None:
     scene = Path(runs["card"]["data"]["dir"]) / "train_00000"
     frames = frame_indices(len(SceneTargets(scene)), 2)

@@ -45,13 +45,16 @@ def _graph():
     graph.objects[1].label = HOSTILE  # the table: labels come from reasoners, untrusted
     graph.objects[1].parts[0].material = Material(HOSTILE, 1.0e10, 0.3, 600.0, source=HOSTILE)
     graph.edges[0].relation = HOSTILE
+    graph.objects[0].parts[1].mass_kg = 4.25  # the door's share of the cabinet
     return graph
 
 
 @pytest.fixture(scope="module")
-def page(tmp_path_factory) -> Path:
+def page(tmp_path_factory, small_scene: Path) -> Path:
     out = tmp_path_factory.mktemp("viewer-run")
-    paths = viewer.ViewerExporter().export(_graph(), out)
+    graph = _graph()  # named as built from the demo scene: the page shows its camera path
+    graph.provenance["config"] = {"dataset": {"name": "scene", "path": str(small_scene)}}
+    paths = viewer.ViewerExporter().export(graph, out)
     assert paths == [out / "viewer" / "index.html"]
     return paths[0]
 
@@ -105,6 +108,7 @@ def test_objects_masses_and_parts_listed(page: Path) -> None:
         for part in obj.parts:
             assert html.escape(part.label) in text
     assert "20 to 40" in text  # the cabinet's mass range
+    assert "(0.1)</td><td>4.25</td>" in text  # the door's part mass
     assert "1.1e+10" in text and "7850" in text  # E of wood, rho of steel
 
 
@@ -154,6 +158,27 @@ def _plot_data(text: str) -> list[dict]:
     start = text.index('"physgraph-viewer",') + len('"physgraph-viewer",')
     data, _ = json.JSONDecoder().raw_decode(text[start:].lstrip())
     return data
+
+
+def test_the_camera_path_is_the_one_of_the_data_the_graph_names(page: Path, small_scene: Path,
+                                                                tmp_path: Path) -> None:
+    from physgraph_plugins.datasets.scene_folder import SceneFolderConfig, SceneFolderSource
+
+    poses = SceneFolderSource(SceneFolderConfig(path=str(small_scene))).camera_poses()
+    data = _plot_data(page.read_text())
+    (path,) = [t for t in data if str(t.get("name", "")).startswith("camera path")]
+    assert path["name"] == f"camera path ({len(poses)} frames)"
+    xyz = np.stack([np.asarray(path[k], float) for k in ("x", "y", "z")], axis=1)
+    assert np.allclose(xyz, poses[:, :3, 3])
+    (ticks,) = [t for t in data if t.get("name") == "view directions"]
+    first = np.array([ticks[k][1] - ticks[k][0] for k in ("x", "y", "z")])
+    assert np.allclose(first, viewer.CAMERA_TICK_M * poses[0, :3, 2])  # along the view
+    # data that is gone: the page is written without a path
+    graph = synthetic.synthetic_graph()
+    graph.provenance["config"] = {"dataset": {"name": "scene", "path": str(tmp_path / "gone")}}
+    (out,) = viewer.ViewerExporter().export(graph, tmp_path)
+    assert not any(str(t.get("name", "")).startswith("camera path")
+                   for t in _plot_data(out.read_text()))
 
 
 def test_bad_config_is_refused() -> None:

@@ -325,6 +325,9 @@ class PosedRGBDSource(DataSource):
         """Camera-to-world poses (len(self), 4, 4) of the selected frames."""
         return self._poses[self._ids].copy()
 
+    def camera_poses(self) -> np.ndarray:
+        return self.poses
+
     def __len__(self) -> int:
         return len(self._ids)
 

@@ -20,7 +20,6 @@ into place. Needs ``rerun-sdk`` (``pip install 'physgraph[rerun]'``).
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,15 +27,15 @@ from typing import Any
 import numpy as np
 
 from physgraph_core import atomic
-from physgraph_core.interfaces import Exporter, PluginConfig
+from physgraph_core.interfaces import DataSource, Exporter, PluginConfig
 from physgraph_core.optional import require
 from physgraph_core.point_sets import PointSets, export_points
 from physgraph_core.types import SceneGraph
 
 from .colors import rgba8
+from .scene_source import scene_source
 from .sim_model import safe_folder
 
-log = logging.getLogger(__name__)
 RRD_FILE = "scene.rrd"
 _JOINT_RGBA = {"revolute": (214, 39, 40, 255), "prismatic": (31, 119, 180, 255)}
 
@@ -95,28 +94,10 @@ def log_graph(rec: Any, graph: SceneGraph, points: PointSets, axis_length: float
             rec.log("graph", rr.GraphEdges(edges=edges, graph_type="directed"), static=True)
 
 
-def scene_source(graph: SceneGraph) -> Any | None:
-    """The data source the graph was built from (its provenance's ``config.dataset``), or
-    None when the graph does not say or the data is not there any more."""
-    from physgraph_core.errors import PhysGraphError
-    from physgraph_core.registry import load_registry
-
-    node = (graph.provenance.get("config") or {}).get("dataset")
-    if not isinstance(node, dict) or not node.get("name"):
-        return None
-    try:
-        return load_registry().create("dataset", node, "dataset")
-    except PhysGraphError as exc:
-        log.warning("physgraph: warning: rerun export without frames: %s", exc)
-        return None
-
-
-def log_frames(rec: Any, source: Any, stride: int) -> int:
+def log_frames(rec: Any, source: DataSource, stride: int) -> int:
     """Every ``stride``-th frame of ``source`` on the ``frame`` timeline; returns how many."""
     import rerun as rr
 
-    if not hasattr(source, "frame") or not hasattr(source, "__len__"):
-        return 0  # a dataset-level source: one graph per scene, no single camera
     n = 0
     for i in range(0, len(source), max(1, stride)):
         f = source.frame(i)
@@ -152,7 +133,7 @@ class RerunExporter(Exporter):
             rec = rr.RecordingStream("physgraph", recording_id="physgraph-scene")
             rec.save(str(tmp / RRD_FILE))
             log_graph(rec, graph, export_points(graph, out_dir), self.config.axis_length_m)
-            source = scene_source(graph) if self.config.frames else None
+            source = scene_source(graph, "rerun export") if self.config.frames else None
             if source is not None:
                 log_frames(rec, source, self.config.frame_stride)
             rec.flush()

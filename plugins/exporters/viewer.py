@@ -47,6 +47,7 @@ from physgraph_core.point_sets import PointSets, export_points, graph_points
 from physgraph_core.types import Material, ObjectNode, PartNode, SceneGraph
 
 from .colors import PALETTE
+from .scene_source import scene_source
 
 FOLDER = "viewer"
 PAGE = "index.html"
@@ -68,6 +69,8 @@ class ViewerExporterConfig(PluginConfig):
     title: str = "PhysGraph scene graph"
     max_joint_sliders: int = 12  # a slider per joint (the first ones) moves its part
     slider_steps: int = 9  # positions from the lower to the upper limit
+    camera_path: bool = True  # the camera trajectory, when the graph names its data
+    camera_ticks: int = 40  # at most this many view-direction ticks along it
 
 
 # --- text -------------------------------------------------------------------------------
@@ -214,8 +217,9 @@ def _lines(segments: list[tuple[np.ndarray, np.ndarray]]) -> tuple[list, list]:
 
 
 def build_figure(graph: SceneGraph, config: ViewerExporterConfig | None = None,
-                 points: PointSets | None = None):
-    """The plotly figure: 3D scene (col 1) and object/part graph (col 2)."""
+                 points: PointSets | None = None, camera_poses: np.ndarray | None = None):
+    """The plotly figure: 3D scene (col 1) and object/part graph (col 2); with
+    ``camera_poses`` (N, 4, 4) the camera path and where it looked."""
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
@@ -401,6 +405,8 @@ def build_figure(graph: SceneGraph, config: ViewerExporterConfig | None = None,
             hovertext=[_object_text(o) for o in objs], hoverinfo="text",
             name="objects", showlegend=False), row=1, col=2)
 
+    if camera_poses is not None and len(camera_poses):
+        _add_camera_path(fig, np.asarray(camera_poses, float), cfg, go)
     _add_colour_toggle(fig, point_traces, schemes, names)
     n_sliders = _add_joint_sliders(fig, movable, cfg)
 
@@ -417,6 +423,31 @@ def build_figure(graph: SceneGraph, config: ViewerExporterConfig | None = None,
 
 
 SLIDER_PX = 70  # layout height of one joint slider
+_CAMERA_COLOR = "#2a9d8f"
+CAMERA_TICK_M = 0.15  # length of a view-direction tick
+
+
+def _add_camera_path(fig, poses: np.ndarray, cfg: ViewerExporterConfig, go) -> None:
+    """The camera centres as a line, and at up to ``camera_ticks`` of them a tick along
+    the view direction (the pose's z axis, OpenCV camera axes)."""
+    centres = poses[:, :3, 3]
+    fig.add_trace(go.Scatter3d(
+        x=centres[:, 0].tolist(), y=centres[:, 1].tolist(), z=centres[:, 2].tolist(),
+        mode="lines",
+        line=dict(color=_CAMERA_COLOR, width=3), name=f"camera path ({len(poses)} frames)",
+        hovertext=[f"frame {i}" for i in range(len(poses))], hoverinfo="text",
+        legendgroup="camera"), row=1, col=1)
+    step = max(1, int(np.ceil(len(poses) / max(int(cfg.camera_ticks), 1))))
+    xs, ys, zs = [], [], []
+    for pose in poses[::step]:
+        a, b = pose[:3, 3], pose[:3, 3] + CAMERA_TICK_M * pose[:3, 2]
+        xs += [a[0], b[0], None]
+        ys += [a[1], b[1], None]
+        zs += [a[2], b[2], None]
+    fig.add_trace(go.Scatter3d(x=xs, y=ys, z=zs, mode="lines",
+                               line=dict(color=_CAMERA_COLOR, width=2), name="view directions",
+                               hoverinfo="skip", legendgroup="camera", showlegend=False),
+                  row=1, col=1)
 
 
 def _add_colour_toggle(fig, traces: list[int], schemes: dict[str, list],
@@ -564,8 +595,8 @@ table.physgraph th { background: #f2f2f2; }
 
 def _table(graph: SceneGraph) -> str:
     rows = ["<tr><th>object</th><th>id</th><th>mass (kg)</th><th>mass range (kg)</th>"
-            "<th>part</th><th>joint</th><th>material</th><th>E (Pa)</th><th>nu</th>"
-            "<th>rho (kg/m³)</th></tr>"]
+            "<th>part</th><th>part mass (kg)</th><th>joint</th><th>material</th>"
+            "<th>E (Pa)</th><th>nu</th><th>rho (kg/m³)</th></tr>"]
     for obj in graph.objects:
         rng = ("" if obj.mass_range_kg is None
                else f"{_num(obj.mass_range_kg[0])} to {_num(obj.mass_range_kg[1])}")
@@ -575,11 +606,13 @@ def _table(graph: SceneGraph) -> str:
                     f"<td>{_num(obj.mass_kg)}</td><td>{rng}</td>" if i == 0
                     else "<td></td><td></td><td></td><td></td>")
             if part is None:
-                rows.append(f"<tr>{head}<td colspan=6>(no parts)</td></tr>")
+                rows.append(f"<tr>{head}<td colspan=7>(no parts)</td></tr>")
                 continue
             m = part.material
             joint = "fixed" if part.joint is None else _e(part.joint.type)
-            rows.append(f"<tr>{head}<td>{_e(part.label)} ({_e(part.id)})</td><td>{joint}</td>"
+            mass = "" if part.mass_kg is None else _num(part.mass_kg)
+            rows.append(f"<tr>{head}<td>{_e(part.label)} ({_e(part.id)})</td><td>{mass}</td>"
+                        f"<td>{joint}</td>"
                         f"<td>{_e(m.name)}</td><td>{_num(m.youngs_modulus_pa)}</td>"
                         f"<td>{_num(m.poisson_ratio)}</td><td>{_num(m.density_kg_m3)}</td></tr>")
     rel = "".join(f"<li>{_e(e.source)} {_e(e.relation)} {_e(e.target)}</li>"
@@ -589,12 +622,12 @@ def _table(graph: SceneGraph) -> str:
 
 
 def render_html(graph: SceneGraph, config: ViewerExporterConfig | None = None,
-                points: PointSets | None = None) -> str:
+                points: PointSets | None = None, camera_poses: np.ndarray | None = None) -> str:
     """The whole page as a string (plotly.js inlined; no network needed to view it)."""
     import plotly.io as pio
 
     cfg = config or ViewerExporterConfig(name="viewer")
-    fig = build_figure(graph, cfg, points)
+    fig = build_figure(graph, cfg, points, camera_poses)
     div = pio.to_html(fig, include_plotlyjs=True, include_mathjax=False, full_html=False,
                       div_id=DIV_ID, post_script=_POST, default_height="100%",
                       config={"displaylogo": False, "responsive": True,
@@ -623,7 +656,9 @@ class ViewerExporter(Exporter):
 
     def export(self, graph: SceneGraph, out_dir: Path) -> list[Path]:
         out_dir = Path(out_dir)
-        page = render_html(graph, self.config, export_points(graph, out_dir))
+        source = scene_source(graph, "viewer camera path") if self.config.camera_path else None
+        poses = source.camera_poses() if source is not None else None
+        page = render_html(graph, self.config, export_points(graph, out_dir), poses)
         return [atomic.write_text(out_dir / FOLDER / PAGE, page)]
 
 
