@@ -17,10 +17,10 @@ import json
 from pathlib import Path
 from typing import Any
 
+from physgraph_bench.synth.compose import compose_scene
+from physgraph_bench.synth.suites import _available, recipe_entries, suite_recipes
 from physgraph_core.atomic import write_json
 from physgraph_core.scene_io import graph_to_dict
-from physgraph_bench.synth.compose import compose_scene
-from physgraph_bench.synth.suites import (_available, recipe_entries, suite_recipes)
 
 
 def _without_new(old: Any, new: Any) -> Any:
@@ -54,7 +54,10 @@ def refresh(suite_dir: Path) -> tuple[int, int]:
                                             full.required).ground_truth())
         path = folder / "gt" / "scene_graph.json"
         old = json.loads(path.read_text())
-        if _without_new(old, graph) != old:
+        # the graph's content must match; its provenance names the generator's module,
+        # which moved from physgraph_core.synth to physgraph_bench.synth
+        content = {k: v for k, v in old.items() if k != "provenance"}
+        if _without_new(content, graph) != content:
             print(f"{folder}: the recomposed scene differs from its renders; left alone")
             skipped += 1
             continue

@@ -9,7 +9,9 @@ exported actuators, let the free objects settle, lift each free object with a mo
 
 Prints, per run: joints that reach their upper limit (within 5 % of the range) over all
 joints, free objects that move under 1 cm in 2 s, free objects a weld lifts 10 cm (within
-1 cm); then the totals. The same checks as ``tests/test_exporters_robot.py``, measured
+1 cm), drawers that carry a 4 cm box put on their bottom out with them (pulled their whole
+travel in 3 s; only with drawer walls, and only meaningful with ``--collision vhacd``: a
+hull fills the carcass the drawer slides in); then the totals. The same checks as ``tests/test_exporters_robot.py``, measured
 instead of asserted (a benchmark scene's false joints are in the count).
 """
 
@@ -21,9 +23,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from physgraph_plugins.exporters.robot_checks import (drive_to_upper_limit, free_bodies,
-                                                      lift_with_weld, reaches_limit,
-                                                      settle_moves)
+from physgraph_plugins.exporters.robot_checks import (drawer_bottoms, drive_to_upper_limit,
+                                                      free_bodies, lift_with_weld,
+                                                      pull_a_box_in_the_drawer, reaches_limit,
+                                                      rides_along, settle_moves)
 
 
 def joints_reaching(model) -> tuple[int, int]:
@@ -43,9 +46,15 @@ def lifted(xml: Path, model, height: float = 0.1) -> tuple[int, int]:
     return ok, len(names)
 
 
-def reexport(run: Path) -> Path:
-    """RUN's graph and points through today's ``mujoco`` exporter (position actuators),
-    into RUN/robot_check/mujoco; returns the scene file."""
+def drawers_carrying(xml: Path, model) -> tuple[int, int]:
+    """(drawers whose box rides out with them, drawers with walls)."""
+    bottoms = drawer_bottoms(model)
+    return sum(rides_along(*pull_a_box_in_the_drawer(xml, a)) for a in bottoms), len(bottoms)
+
+
+def reexport(run: Path, collision: str) -> Path:
+    """RUN's graph and points through today's ``mujoco`` exporter (position actuators,
+    ``collision``), into RUN/robot_check/mujoco; returns the scene file."""
     from physgraph_core.queries import load_run
     from physgraph_core.registry import load_registry
 
@@ -54,8 +63,8 @@ def reexport(run: Path) -> Path:
         for part in obj.parts:
             if points is not None and part.id in points.parts:
                 part.points = points.parts[part.id]
-    exporter = load_registry().create("exporter", {"name": "mujoco", "actuators": "position"},
-                                      "exporter.mujoco")
+    exporter = load_registry().create("exporter", {"name": "mujoco", "actuators": "position",
+                                                   "collision": collision}, "exporter.mujoco")
     exporter.export(graph, run / "robot_check")
     return run / "robot_check" / "mujoco" / "scene.xml"
 
@@ -65,18 +74,23 @@ def main() -> None:
     ap.add_argument("runs", nargs="+", type=Path, help="run folders with mujoco/scene.xml")
     ap.add_argument("--reexport", action="store_true",
                     help="export each run's graph again with the current exporter first")
+    ap.add_argument("--collision", choices=("hull", "vhacd"), default="hull",
+                    help="with --reexport: the collision geometry (vhacd: drawers hold boxes)")
     args = ap.parse_args()
-    totals = np.zeros(6, int)
+    totals = np.zeros(8, int)
     for run in args.runs:
-        xml = reexport(run) if args.reexport else run / "mujoco" / "scene.xml"
+        xml = reexport(run, args.collision) if args.reexport else run / "mujoco" / "scene.xml"
         model = mujoco.MjModel.from_xml_path(str(xml))
         calm, n_free, worst = settled(model)
-        row = (*joints_reaching(model), calm, n_free, *lifted(xml, model))
+        row = (*joints_reaching(model), calm, n_free, *lifted(xml, model),
+               *drawers_carrying(xml, model))
         totals += row
         print(f"{run.name}: joints {row[0]}/{row[1]}, settled {row[2]}/{row[3]} (largest "
-              f"move {100 * worst:.1f} cm), lifted {row[4]}/{row[5]}")
+              f"move {100 * worst:.1f} cm), lifted {row[4]}/{row[5]}, drawers carrying a "
+              f"box {row[6]}/{row[7]}")
     print(f"all {len(args.runs)}: joints {totals[0]}/{totals[1]}, settled {totals[2]}/"
-          f"{totals[3]}, lifted {totals[4]}/{totals[5]}")
+          f"{totals[3]}, lifted {totals[4]}/{totals[5]}, drawers carrying a box "
+          f"{totals[6]}/{totals[7]}")
 
 
 if __name__ == "__main__":

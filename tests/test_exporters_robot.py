@@ -16,10 +16,14 @@ from physgraph_core.registry import load_registry  # noqa: E402
 from physgraph_core.testing.synthetic import synthetic_graph  # noqa: E402
 from physgraph_core.types import SceneGraph  # noqa: E402
 from physgraph_plugins.exporters.robot_checks import (  # noqa: E402
+    drawer_bottoms,
     drive_to_upper_limit,
     free_bodies,
     lift_with_weld,
+    pull_a_box_in_the_drawer,
+    rides_along,
     settle_moves,
+    with_free_probe,
 )
 
 
@@ -168,25 +172,9 @@ def _open_box_graph() -> SceneGraph:
                       provenance={"up": [0.0, 0.0, 1.0]})
 
 
-def _with_a_free_probe(xml: Path, name: str, pos: str, mass: float, **geom: str):
-    """The exported scene plus a free body ``name`` (one geom), compiled, at rest."""
-    root = ET.parse(xml).getroot()
-    body = ET.SubElement(root.find("worldbody"), "body", name=name, pos=pos)
-    ET.SubElement(body, "freejoint")
-    ET.SubElement(body, "inertial", pos="0 0 0", mass=repr(mass),
-                  diaginertia=" ".join([repr(mass * 4e-4)] * 3))
-    ET.SubElement(body, "geom", **geom)
-    probe = xml.with_name(f"{name}.xml")
-    probe.write_bytes(ET.tostring(root))
-    model = mujoco.MjModel.from_xml_path(str(probe))
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    return model, data
-
-
 def _contacts_of_a_ball_in_the_cavity(xml: Path) -> int:
-    model, data = _with_a_free_probe(xml, "ball", "0.3 0.2 0.3", 0.05, type="sphere",
-                                     size="0.03")
+    model, data = with_free_probe(xml, "ball", "0.3 0.2 0.3", 0.05, type="sphere",
+                                  size="0.03")
     ball_id = model.body("ball").id
     return sum(1 for i in range(data.ncon)
                if ball_id in (model.geom_bodyid[data.contact[i].geom1],
@@ -238,23 +226,16 @@ def test_a_box_in_the_drawer_rides_along_when_the_drawer_is_pulled(tmp_path: Pat
     root = ET.parse(xml).getroot()
     names = {g.get("name") for g in root.iter("geom")}
     assert {f"part_shelf_drawer_{w}" for w in ("bottom", "side_a", "side_b", "back")} <= names
-    # a 4 cm box on the drawer's bottom (its top face is at z = 0.12)
-    model, data = _with_a_free_probe(xml, "parcel", "0.3 0.15 0.142", 0.1, type="box",
-                                     size="0.02 0.02 0.02", friction="1 0.005 0.0001")
-    parcel = model.body("parcel").id
-    start = data.xpos[parcel].copy()
-    for _ in range(int(0.5 / model.opt.timestep)):  # settle on the bottom
-        mujoco.mj_step(model, data)
-    settled = data.xpos[parcel].copy()
-    assert np.linalg.norm(settled - start) < 0.01
+    # a 4 cm box on the drawer's bottom, pulled out with it at a gripper's pace (0.1 m/s)
+    model = mujoco.MjModel.from_xml_path(str(xml))
     act = model.actuator("act_part_shelf_drawer").id
-    ramp = int(3.0 / model.opt.timestep)  # pulled smoothly, as a gripper would: 0.1 m/s
-    for k in range(ramp + int(1.0 / model.opt.timestep)):
-        data.ctrl[act] = 0.3 * min(1.0, k / ramp)
-        mujoco.mj_step(model, data)
-    moved = data.xpos[parcel] - settled
-    assert moved[1] == pytest.approx(-0.3, abs=0.03)  # it came out with the drawer
-    assert abs(moved[0]) < 0.02 and abs(moved[2]) < 0.01  # on its bottom, not tipped out
+    assert drawer_bottoms(model) == {act: model.geom("part_shelf_drawer_bottom").id}
+    box, drawer = pull_a_box_in_the_drawer(xml, act)
+    assert drawer[1] == pytest.approx(-0.3, abs=0.01)  # the drawer came out its travel
+    assert box[1] == pytest.approx(-0.3, abs=0.03)  # and the box with it
+    assert abs(box[0]) < 0.02 and abs(box[2]) < 0.01  # on its bottom, not tipped out
+    assert rides_along(box, drawer)
+    assert not rides_along(np.zeros(3), drawer)  # a box left behind does not count
 
 
 def test_an_object_with_nothing_mapped_under_it_rests_on_a_pad(tmp_path: Path) -> None:
@@ -335,3 +316,16 @@ def test_urdf_collision_is_the_convex_pieces_and_the_visual_the_mesh(tmp_path: P
     assert note == f"vhacd maxConvexHulls=12: {len(meshes)} pieces"
     with pytest.raises(Exception, match="collision must be one of"):
         _urdf_export(_open_box_graph(), tmp_path / "bad", collision="coacd")
+
+
+def test_flat_convex_pieces_are_dropped_before_mujoco_sees_them() -> None:
+    import trimesh
+
+    from physgraph_plugins.exporters.mujoco_mjcf import solid_pieces
+
+    box = trimesh.creation.box(extents=(0.1, 0.2, 0.05))
+    flat = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]],
+                           faces=[[0, 1, 2], [1, 3, 2]], process=False)  # coplanar
+    sliver = trimesh.creation.box(extents=(0.1, 0.2, 1e-6))
+    assert solid_pieces([box, flat, sliver]) == [box]
+    assert solid_pieces([]) == []

@@ -419,7 +419,24 @@ def collision_pieces(models: list[ObjectModel], config) -> dict[str, list]:
             hulls = trimesh.decomposition.convex_decomposition(
                 part.shape.mesh, maxConvexHulls=int(config.vhacd_max_hulls))
             hulls = hulls if isinstance(hulls, list) else [hulls]
-            out[part.name] = [trimesh.Trimesh(h["vertices"], h["faces"]) for h in hulls]
+            pieces = solid_pieces([trimesh.Trimesh(h["vertices"], h["faces"]) for h in hulls])
+            if pieces:  # none left: the part collides as its mesh (its hull)
+                out[part.name] = pieces
+    return out
+
+
+def solid_pieces(pieces: list, min_thickness_m: float = 1e-4) -> list:
+    """The convex pieces MuJoCo can take: V-HACD may return a flat piece (its vertices
+    coplanar), which MuJoCo refuses to compile; a piece thinner than ``min_thickness_m``
+    along its thinnest axis is dropped."""
+    out = []
+    for piece in pieces:
+        v = np.asarray(piece.vertices, float)
+        if len(v) < 4:
+            continue
+        spread = np.linalg.svd(v - v.mean(axis=0), compute_uv=False)
+        if spread[-1] / np.sqrt(len(v)) * 2.0 >= min_thickness_m:  # ~ the thinnest extent
+            out.append(piece)
     return out
 
 

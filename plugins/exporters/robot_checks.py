@@ -82,3 +82,80 @@ def lift_with_weld(xml: Path, body: str, height: float = 0.1) -> float:
         data.mocap_pos[0] = start + np.array([0.0, 0.0, height * min(1.0, k / steps)])
         mujoco.mj_step(model, data)
     return float(data.xpos[b][2]) - z0
+
+
+def with_free_probe(xml: Path, name: str, pos: str, mass: float, **geom: str) -> tuple[Any, Any]:
+    """The exported scene plus a free body ``name`` (one geom) at ``pos``, compiled (from a
+    file beside ``xml``: mesh paths are relative), at rest: (model, data)."""
+    import mujoco
+
+    root = ET.parse(xml).getroot()
+    body = ET.SubElement(root.find("worldbody"), "body", name=name, pos=pos)
+    ET.SubElement(body, "freejoint")
+    ET.SubElement(body, "inertial", pos="0 0 0", mass=repr(mass),
+                  diaginertia=" ".join([repr(mass * 4e-4)] * 3))
+    ET.SubElement(body, "geom", **geom)
+    probe = xml.with_name(f".{name}_check.xml")
+    probe.write_bytes(ET.tostring(root))
+    try:
+        model = mujoco.MjModel.from_xml_path(str(probe))
+    finally:
+        probe.unlink(missing_ok=True)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def drawer_bottoms(model: Any) -> dict[int, int]:
+    """Actuator id -> the bottom wall geom of the drawer it drives (``drawer_walls``)."""
+    out = {}
+    for a in range(model.nu):
+        joint = model.joint(int(model.actuator(a).trnid[0]))
+        body = model.body(int(joint.bodyid[0])).name
+        for g in range(model.ngeom):
+            if model.geom(g).name == f"{body}_bottom":
+                out[a] = g
+    return out
+
+
+def pull_a_box_in_the_drawer(xml: Path, actuator: int, half: float = 0.02, pull_s: float = 3.0,
+                             hold_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Put a ``2 half`` box on the bottom of the drawer ``actuator`` drives, let it settle
+    0.5 s, pull the drawer from its lower to its upper limit over ``pull_s`` (a gripper's
+    pace, not a step), hold ``hold_s``; returns (how the box moved, how the drawer moved),
+    world vectors from the settled start (m)."""
+    import mujoco
+
+    base = mujoco.MjModel.from_xml_path(str(xml))
+    bottom = drawer_bottoms(base)[actuator]
+    data0 = mujoco.MjData(base)
+    mujoco.mj_forward(base, data0)
+    gravity = np.asarray(base.opt.gravity, float)
+    up = -gravity / (np.linalg.norm(gravity) or 1.0)
+    rot = data0.geom_xmat[bottom].reshape(3, 3)
+    thick = float(np.abs(rot.T @ up) @ base.geom_size[bottom])  # half-extent along up
+    pos = data0.geom_xpos[bottom] + (thick + half + 1e-3) * up
+    name = base.actuator(actuator).name
+    model, data = with_free_probe(xml, "parcel", " ".join(repr(float(v)) for v in pos), 0.1,
+                                  type="box", size=f"{half} {half} {half}",
+                                  friction="1 0.005 0.0001")
+    act = model.actuator(name).id
+    joint = model.joint(int(model.actuator(act).trnid[0]))
+    lo, hi = (float(v) for v in joint.range)
+    drawer, parcel = int(joint.bodyid[0]), model.body("parcel").id
+    data.ctrl[act] = lo
+    for _ in range(int(0.5 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    box0, drawer0 = data.xpos[parcel].copy(), data.xpos[drawer].copy()
+    ramp = int(pull_s / model.opt.timestep)
+    for k in range(ramp + int(hold_s / model.opt.timestep)):
+        data.ctrl[act] = lo + (hi - lo) * min(1.0, k / ramp)
+        mujoco.mj_step(model, data)
+    return data.xpos[parcel] - box0, data.xpos[drawer] - drawer0
+
+
+def rides_along(box: np.ndarray, drawer: np.ndarray, tolerance: float = 0.1) -> bool:
+    """The box came out with the drawer: its move is the drawer's to ``tolerance`` of the
+    drawer's travel (+ 5 mm), so it neither stayed behind nor fell off."""
+    travel = float(np.linalg.norm(drawer))
+    return travel > 0 and float(np.linalg.norm(box - drawer)) <= tolerance * travel + 0.005
