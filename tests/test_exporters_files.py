@@ -145,6 +145,12 @@ def test_rerun_recording_of_a_run_has_its_frames_and_poses(small_scene: Path,
     pytest.importorskip("rerun")
     graph = synthetic_graph()
     graph.provenance["config"] = {"dataset": {"name": "scene", "path": str(small_scene)}}
+    # a run's detections.json: frames 0 and 2 are logged (stride 2), frame 1 is not
+    det = {"label": "cabinet", "score": 0.9, "box": [10, 20, 60, 90]}
+    (tmp_path / "detections.json").write_text(json.dumps({"frames": [
+        {"frame": 0, "detections": [{**det, "object": "0"}, {**det, "object": None}]},
+        {"frame": 1, "detections": [{**det, "object": "0"}]},
+        {"frame": 2, "detections": [{**det, "object": "2"}]}]}))
     load_registry().create("exporter", {"name": "rerun", "frame_stride": 2}).export(
         graph, tmp_path)
     rows = _rrd_rows(tmp_path / "rerun" / "scene.rrd")
@@ -153,3 +159,10 @@ def test_rerun_recording_of_a_run_has_its_frames_and_poses(small_scene: Path,
     assert rows["/world/camera"]["Pinhole:image_from_camera"] == n
     assert len([1 for k in rows["/world/camera/image"] if k.startswith("Image:")]) >= 1
     assert rows["/world/camera/depth"]["DepthImage:buffer"] == n
+    boxes = rows["/world/camera/image/detections"]
+    assert boxes["Boxes2D:half_sizes"] == 3 and boxes["Boxes2D:class_ids"] == 3
+    chunk = pytest.importorskip("rerun.chunk")
+    ids = [v for c in chunk.RrdReader(tmp_path / "rerun" / "scene.rrd").stream().to_chunks()
+           if c.entity_path == "/world/camera/image/detections"
+           for row in c.to_record_batch().column("Boxes2D:class_ids").to_pylist() for v in row]
+    assert sorted(ids) == [0, 2, 65535]  # the objects they joined; none for a dropped one

@@ -3,6 +3,7 @@ oracle and baseline detectors, and lazy ground-truth ids."""
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -266,3 +267,22 @@ def test_a_known_track_id_joins_its_object_even_without_overlap() -> None:
                               np.full((40, 60), 2.0, np.float32), K, pose))
         counts[track] = len(p.objects())
     assert counts == {None: 2, 7: 1}
+
+
+def test_every_detection_is_recorded_with_the_object_it_joined(small_scene: Path) -> None:
+    """``detections.json``'s records: one per detection, and each graph object's count of
+    records is its ``n_detections`` (ids followed through post-merges)."""
+    src = SceneFolderSource(SceneFolderConfig(path=str(small_scene)))
+    records: list[dict] = []
+    graph = build_scene_graph(src, _components(), PipelineParams(), progress=False,
+                              detections=records)
+    flat = [d for f in records for d in f["detections"]]
+    assert len(flat) == graph.provenance["perception"]["detections"]
+    assert [f["frame"] for f in records] == sorted({f["frame"] for f in records})
+    counts = Counter(d["object"] for d in flat)
+    assert set(counts) - {None} <= {o.id for o in graph.objects}
+    for obj in graph.objects:
+        assert counts[obj.id] == obj.n_detections, obj.label
+    for d in flat:
+        x0, y0, x1, y1 = d["box"]
+        assert 0 <= x0 < x1 and 0 <= y0 < y1 and 0.0 <= d["score"] <= 1.0

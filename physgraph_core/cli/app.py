@@ -63,6 +63,7 @@ class RunResult:
     scenes: list[str] | None = None  # a dataset-level run: its scenes (graph left empty)
 
 
+DETECTIONS_FILE = "detections.json"  # each frame's detections and the object each joined
 STAGES = ("detector", "embedder", "map", "part_segmenter", "reasoner")
 
 
@@ -119,13 +120,19 @@ def run_scene(cfg: DictConfig, source: DataSource, out_dir: Path, registry: Regi
              ", ".join(f"{kind}={cfg[kind].name}" for kind in STAGES))
     show = bool(cfg.get("progress", True))
     t0 = time.perf_counter()
-    graph = build_scene_graph(source, components, params, progress=show, run_info=run_info)
+    detections: list[dict[str, Any]] = []
+    graph = build_scene_graph(source, components, params, progress=show, run_info=run_info,
+                              detections=detections)
     log.info("graph: %d objects, %d parts, %d joints, %d edges in %.1f s", len(graph.objects),
              sum(len(o.parts) for o in graph.objects),
              sum(1 for o in graph.objects for p in o.parts if p.joint is not None),
              len(graph.edges), time.perf_counter() - t0)
     graph.provenance["config"] = redact(config)  # the graph is shared: no secrets in it
+    # before the exporters: the rerun recording shows them on their frames
+    detection_file = write_json(out_dir / DETECTIONS_FILE, {
+        "format": "physgraph-detections", "version": 1, "frames": detections})
     outputs, points = export_all(graph, exporters, out_dir, show)
+    outputs.append(detection_file)
     if usage_file is not None and usage_file.is_file():
         outputs.append(usage_file)
     record = {**{k: v for k, v in graph.provenance.items() if k != "config"}, **run_info}

@@ -15,6 +15,7 @@ import heapq
 import time
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -141,6 +142,10 @@ class Perception:
         self._last_pose: np.ndarray | None = None
         self._track_owner: dict[int, int] = {}  # detector track id -> object id
         self._next_id = 1
+        # every detection as (frame index, object id at association or None when dropped,
+        # label, score, box); ids are followed through post-merges (``detection_records``)
+        self._detections: list[tuple[int, int | None, str, float, tuple[int, ...]]] = []
+        self._merged_into: dict[int, int] = {}
 
     # -- streaming -----------------------------------------------------------------------
     def add_frame(self, frame: Frame) -> list[int]:
@@ -167,10 +172,32 @@ class Perception:
             clock["lift"] += t4 - t3
             if len(g) < self.assoc.min_points:
                 self.stats.dropped_few_points += 1
+                self._detections.append((frame.index, None, det.label, float(det.score),
+                                         tuple(int(v) for v in det.box)))
                 continue
-            assigned.append(self._associate(frame, det, feat, g))
+            oid = self._associate(frame, det, feat, g)
+            self._detections.append((frame.index, oid, det.label, float(det.score),
+                                     tuple(int(v) for v in det.box)))
+            assigned.append(oid)
             clock["associate"] += time.perf_counter() - t4
         return assigned
+
+    def detection_records(self, kept: set[int]) -> list[dict[str, Any]]:
+        """Each frame's detections (``detections.json``): label, score, box and the id of
+        the graph object it went into, followed through post-merges; None for one dropped
+        (too few points) or whose object was removed as noise."""
+        def final(oid: int | None) -> int | None:
+            while oid is not None and oid in self._merged_into:
+                oid = self._merged_into[oid]
+            return oid if oid in kept else None
+
+        frames: dict[int, list[dict[str, Any]]] = {}
+        for index, oid, label, score, box in self._detections:
+            owner = final(oid)
+            frames.setdefault(index, []).append(
+                {"object": None if owner is None else str(owner), "label": label,
+                 "score": score, "box": list(box)})
+        return [{"frame": i, "detections": d} for i, d in sorted(frames.items())]
 
     def _check_input(self, frame: Frame) -> None:
         """Count what a frame gets wrong; nothing here stops the run: invalid depth is
@@ -339,6 +366,7 @@ class Perception:
         # the map holds the merged object only: a later objects() call (the builder's
         # finish after a count, or more streamed frames) must not absorb it again
         del self._objects[small.id]
+        self._merged_into[small.id] = big.id
         self._index.remove(small.id)
         self._index.insert(big.id, big.aabb)
         for track, owner in self._track_owner.items():

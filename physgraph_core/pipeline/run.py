@@ -68,6 +68,7 @@ class SceneGraphBuilder:
         self._seen: set[int] = set()
         self.timings: dict[str, float] = {"perception_s": 0.0}
         self.run_info: dict[str, Any] = {}  # set by finish(): timings, reasoner usage
+        self.detections: list[dict[str, Any]] = []  # set by finish(): per-frame detections
 
     def add_frame(self, frame: Frame) -> list[int]:
         """Map one frame; returns the object id of each kept detection."""
@@ -113,6 +114,8 @@ class SceneGraphBuilder:
             "params": asdict(params),
             "reasoner_fallbacks": fallbacks,
         }
+        # each frame's detections and the object each went into: detections.json
+        self.detections = self.perception.detection_records({o.id for o in tracked})
         self.run_info = {"timings": dict(self.timings),
                          "stage_seconds": dict(self.perception.stage_seconds)}
         for message in input_warnings(self.perception.stats, len(objects),
@@ -130,9 +133,11 @@ class SceneGraphBuilder:
 
 def build_scene_graph(source: DataSource, components: Components,
                       params: PipelineParams | None = None, progress: bool = True,
-                      run_info: dict[str, Any] | None = None) -> SceneGraph:
+                      run_info: dict[str, Any] | None = None,
+                      detections: list[dict[str, Any]] | None = None) -> SceneGraph:
     """Run every stage over ``source``; the graph's provenance records counts and
-    parameters, ``run_info`` (when given) receives the timings and reasoner usage."""
+    parameters, ``run_info`` (when given) receives the timings and reasoner usage, and
+    ``detections`` (when given) each frame's detections (``Perception.detection_records``)."""
     up = np.asarray(source.up, dtype=np.float64)
     source.load_gt_ids = components.need_ground_truth_ids()  # skip id images nobody reads
     builder = SceneGraphBuilder(components, params, up, frame_lookup=source.frame)
@@ -143,6 +148,8 @@ def build_scene_graph(source: DataSource, components: Components,
     graph = builder.finish(progress)
     if run_info is not None:
         run_info.update(builder.run_info)
+    if detections is not None:
+        detections.extend(builder.detections)
     return graph
 
 

@@ -12,7 +12,10 @@ Entities (ids escaped with ``rerun.escape_entity_path_part``):
 * ``graph``: the object graph (``GraphNodes`` = objects, ``GraphEdges`` = relations);
 * ``world/camera`` on the ``frame`` timeline, when the graph's provenance names the scene
   it was built from (a run does): every ``frame_stride``-th camera pose (``Transform3D``)
-  with its intrinsics (``Pinhole``), RGB (``image``) and metric depth (``depth``).
+  with its intrinsics (``Pinhole``), RGB (``image``) and metric depth (``depth``), and
+  the frame's detections (``image/detections``, ``Boxes2D``: one box per detection,
+  labelled ``<label> -> object <id>``, ``class_ids`` the object id, 65535 for one dropped
+  or removed as noise) from the run's ``detections.json``, when the run folder has one.
 
 Everything but the camera is static. The file is written into a temporary folder renamed
 into place. Needs ``rerun-sdk`` (``pip install 'physgraph[rerun]'``).
@@ -37,6 +40,8 @@ from .scene_source import scene_source
 from .sim_model import safe_folder
 
 RRD_FILE = "scene.rrd"
+DETECTIONS_FILE = "detections.json"  # written by a run before its exporters
+NO_OBJECT = 65535  # the class id (uint16) of a detection that joined no graph object
 _JOINT_RGBA = {"revolute": (214, 39, 40, 255), "prismatic": (31, 119, 180, 255)}
 
 
@@ -94,10 +99,25 @@ def log_graph(rec: Any, graph: SceneGraph, points: PointSets, axis_length: float
             rec.log("graph", rr.GraphEdges(edges=edges, graph_type="directed"), static=True)
 
 
-def log_frames(rec: Any, source: DataSource, stride: int) -> int:
-    """Every ``stride``-th frame of ``source`` on the ``frame`` timeline; returns how many."""
+def read_detections(path: Path) -> dict[int, list[dict[str, Any]]]:
+    """Frame index -> its detections, from a run's ``detections.json`` (none: {})."""
+    from physgraph_core.scene_io import read_json
+
+    if not path.is_file():
+        return {}
+    data = read_json(path)
+    frames = data.get("frames") if isinstance(data, dict) else None
+    return {int(f["frame"]): list(f.get("detections") or []) for f in frames or []
+            if isinstance(f, dict) and "frame" in f}
+
+
+def log_frames(rec: Any, source: DataSource, stride: int,
+               detections: dict[int, list[dict[str, Any]]] | None = None) -> int:
+    """Every ``stride``-th frame of ``source`` on the ``frame`` timeline, with its
+    ``detections`` (by frame index); returns how many frames."""
     import rerun as rr
 
+    detections = detections or {}
     n = 0
     for i in range(0, len(source), max(1, stride)):
         f = source.frame(i)
@@ -110,6 +130,14 @@ def log_frames(rec: Any, source: DataSource, stride: int) -> int:
                                            camera_xyz=rr.ViewCoordinates.RDF))  # OpenCV axes
         rec.log("world/camera/image", rr.Image(f.rgb))
         rec.log("world/camera/depth", rr.DepthImage(np.asarray(f.depth, np.float32), meter=1.0))
+        dets = detections.get(int(f.index), [])
+        if dets:
+            rec.log("world/camera/image/detections", rr.Boxes2D(
+                array=np.asarray([d["box"] for d in dets], np.float32),
+                array_format=rr.Box2DFormat.XYXY,
+                labels=[f"{d['label']} -> object {d['object']}" for d in dets],
+                class_ids=[int(d["object"]) if str(d.get("object")).isdigit()
+                           and int(d["object"]) < NO_OBJECT else NO_OBJECT for d in dets]))
         n += 1
     return n
 
@@ -135,7 +163,8 @@ class RerunExporter(Exporter):
             log_graph(rec, graph, export_points(graph, out_dir), self.config.axis_length_m)
             source = scene_source(graph, "rerun export") if self.config.frames else None
             if source is not None:
-                log_frames(rec, source, self.config.frame_stride)
+                log_frames(rec, source, self.config.frame_stride,
+                           read_detections(Path(out_dir) / DETECTIONS_FILE))
             rec.flush()
             rec.disconnect()
         return [final / RRD_FILE]
@@ -148,6 +177,7 @@ def register(registry) -> None:  # type: ignore[no-untyped-def]
         factory=RerunExporter,
         config=RerunExporterConfig,
         description="rerun/scene.rrd: part points, boxes, joint arrows, the object graph "
-                    "and the camera frames (RGB, depth, poses) for the rerun viewer",
+                    "and the camera frames (RGB, depth, poses, detections) for the rerun "
+                    "viewer",
         requires=("rerun",),
     )
