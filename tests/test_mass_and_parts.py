@@ -9,8 +9,8 @@ import pytest
 from physgraph_core.pipeline.articulation import lift_joint
 from physgraph_core.pipeline.material_field import density_bounds, surface_field
 from physgraph_core.registry import load_registry
-from physgraph_core.types import (AABB, Frame, Gaussians, Intrinsics, Material, PartAnswer,
-                                  PartView, ReasoningView)
+from physgraph_core.types import (AABB, Frame, Gaussians, Intrinsics, Material, PartView,
+                                  ReasoningView)
 
 WOOD = Material("wood", 1.1e10, 0.3, 700.0, "test")
 STEEL = Material("steel", 2e11, 0.3, 7900.0, "test")
