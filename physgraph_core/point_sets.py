@@ -50,6 +50,16 @@ def graph_points(graph: "SceneGraph") -> PointSets:
     return out
 
 
+def attach_points(graph: "SceneGraph", points: PointSets) -> "SceneGraph":
+    """Give each part of a graph read back from JSON (which carries no points) its points
+    from ``points`` (a run's ``geometry.npz``), for exporters that mesh them; returns it."""
+    for obj in graph.objects:
+        for part in obj.parts:
+            if part.id in points.parts:
+                part.points = points.parts[part.id]
+    return graph
+
+
 GEOMETRY_FILE = "geometry.npz"  # a run folder's point file (RUN_DIR/geometry.npz)
 
 

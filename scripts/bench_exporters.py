@@ -79,14 +79,11 @@ def main() -> None:
     time_export(SceneGraph([cabinet(k, args.step) for k in range(args.objects)],
                            provenance={"up": [0.0, 0.0, 1.0]}), "synthetic")
     if args.run is not None:
-        from physgraph_core.point_sets import load_points
+        from physgraph_core.point_sets import attach_points, load_points
         from physgraph_core.scene_io import load_graph
 
-        graph = load_graph(args.run / "scene_graph.json")
-        points = load_points(args.run / "geometry.npz")
-        for obj in graph.objects:
-            for part in obj.parts:
-                part.points = points.parts.get(part.id)
+        graph = attach_points(load_graph(args.run / "scene_graph.json"),
+                              load_points(args.run / "geometry.npz"))
         time_export(graph, str(args.run))
 
 

@@ -55,14 +55,13 @@ def drawers_carrying(xml: Path, model) -> tuple[int, int]:
 def reexport(run: Path, collision: str) -> Path:
     """RUN's graph and points through today's ``mujoco`` exporter (position actuators,
     ``collision``), into RUN/robot_check/mujoco; returns the scene file."""
+    from physgraph_core.point_sets import attach_points
     from physgraph_core.queries import load_run
     from physgraph_core.registry import load_registry
 
     graph, points = load_run(run)
-    for obj in graph.objects:
-        for part in obj.parts:
-            if points is not None and part.id in points.parts:
-                part.points = points.parts[part.id]
+    if points is not None:
+        attach_points(graph, points)
     exporter = load_registry().create("exporter", {"name": "mujoco", "actuators": "position",
                                                    "collision": collision}, "exporter.mujoco")
     exporter.export(graph, run / "robot_check")

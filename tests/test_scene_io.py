@@ -227,3 +227,20 @@ def test_optional_fields_may_be_absent() -> None:
     part = graph.objects[0].parts[0]
     assert part.confidence == 1.0 and part.material.source == "" and graph.provenance == {}
     assert isinstance(graph.objects[0].mass_kg, float)
+
+
+def test_a_graph_read_back_gets_its_part_points_from_the_geometry_file(tmp_path: Path) -> None:
+    from physgraph_core.point_sets import attach_points, graph_points, load_points, save_points
+    from physgraph_core.testing.synthetic import synthetic_graph
+
+    graph = synthetic_graph()
+    save_points(tmp_path / "geometry.npz", graph_points(graph))
+    back = load_graph(save_graph(graph, tmp_path / "scene_graph.json"))
+    assert all(p.points is None for o in back.objects for p in o.parts)
+    assert attach_points(back, load_points(tmp_path / "geometry.npz")) is back
+    for o, b in zip(graph.objects, back.objects):
+        for p, q in zip(o.parts, b.parts):
+            if p.points is None:
+                assert q.points is None
+            else:
+                assert np.allclose(q.points, p.points, atol=1e-6)

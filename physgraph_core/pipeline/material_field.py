@@ -208,9 +208,15 @@ def surface_field(g: Gaussians, gaussian_material: np.ndarray, materials: list[M
     with cells twice the sample spacing every covered square holds a sample. A block's
     area goes to its materials in proportion to their Gaussians.
     """
-    area = np.zeros(len(materials))
+    return surface_fields(g, [(gaussian_material, materials)], cell, block)[0]
+
+
+def surface_fields(g: Gaussians, labelings: list[tuple[np.ndarray, list[Material]]],
+                   cell: float, block: float = 0.1) -> list[SurfaceField]:
+    """``surface_field`` for several labelings of the same Gaussians (materials, parts):
+    the blocks' planes and covered squares, the costly part, are measured once."""
     if len(g) == 0:
-        return SurfaceField(materials, area)
+        return [SurfaceField(mats, np.zeros(len(mats))) for _, mats in labelings]
     means = g.means.astype(np.float64)
     keys = np.floor(means / block).astype(np.int64)
     _, inverse = np.unique(keys, axis=0, return_inverse=True)
@@ -232,11 +238,15 @@ def surface_field(g: Gaussians, gaussian_material: np.ndarray, materials: list[M
     # a square cut by a block's edge is partly covered: it counts its share of the
     # samples a fully covered square holds (the 90th percentile over the object)
     full = max(float(np.percentile(np.concatenate(counts), 90)), 1.0)
-    for idx, n in zip(blocks, counts):
-        covered = float(np.minimum(n / full, 1.0).sum())
-        share = np.bincount(gaussian_material[idx], minlength=len(materials)) / len(idx)
-        area += covered * cell * cell * share
-    return SurfaceField(materials, area)
+    covered = [float(np.minimum(n / full, 1.0).sum()) for n in counts]
+    out = []
+    for labels, mats in labelings:
+        area = np.zeros(len(mats))
+        for idx, c in zip(blocks, covered):
+            share = np.bincount(labels[idx], minlength=len(mats)) / len(idx)
+            area += c * cell * cell * share
+        out.append(SurfaceField(mats, area))
+    return out
 
 
 def shell_mass_range(surface: SurfaceField, thickness_m: float,

@@ -32,7 +32,7 @@ from .material_field import (
     propagate_hidden,
     shell_mass_range,
     split_mass,
-    surface_field,
+    surface_fields,
     visible_part_labels,
     voxel_field,
 )
@@ -176,8 +176,11 @@ def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params:
     material_of = np.array([index[m.name] for m in part_mats] or [0], dtype=np.int64)
     labels = material_of[part_labels]
     shell = wall_m is not None and wall_m > 0 and params.model == "auto"
-    if shell:
-        surface = surface_field(g, labels, materials, params.surface_cell_m)
+    split = len(node.parts) > 1
+    if shell:  # the material field, and the parts' own when the mass is split below
+        surface, *by_part = surface_fields(
+            g, [(labels, materials)] + ([(part_labels, part_mats)] if split else []),
+            params.surface_cell_m)
         if closed:
             surface = surface.closed(node.aabb)
         node.mass_kg = surface.mass_kg(wall_m)
@@ -196,7 +199,7 @@ def _assign_mass(node: ObjectNode, tracks: list[PartTrack], views: list, params:
         return
     if shell:
         assert wall_m is not None
-        seen = surface_field(g, part_labels, part_mats, params.surface_cell_m).mass_kg_each(wall_m)
+        seen = by_part[0].mass_kg_each(wall_m)
         boxes = np.array([drawer_wall_area(p, up) * wall_m * p.material.density_kg_m3
                           for p in node.parts])
         masses = split_mass(node.mass_kg, seen + boxes, body, closed)

@@ -74,6 +74,7 @@ def joint_gains(model: Any, hz: float, gravity_error: float = 0.01
     omega = 2.0 * np.pi * hz
     kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     out = {}
+    probe = mujoco.MjData(model)  # the other joints at rest, this one moved through its range
     for j in range(model.njnt):
         if int(model.jnt_type[j]) not in kinds:  # not the freejoints of movable objects
             continue
@@ -82,7 +83,8 @@ def joint_gains(model: Any, hz: float, gravity_error: float = 0.01
         lo, hi = (float(v) for v in model.jnt_range[j])
         load = 0.0
         for q in np.linspace(lo, hi, 5):
-            probe = mujoco.MjData(model)
+            probe.qpos[:] = model.qpos0
+            probe.qvel[:] = 0.0
             probe.qpos[adr] = q
             mujoco.mj_forward(model, probe)
             load = max(load, abs(float(probe.qfrc_bias[dof])))

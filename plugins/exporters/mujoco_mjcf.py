@@ -59,9 +59,9 @@ import numpy as np
 from physgraph_core import atomic
 from physgraph_core.interfaces import Exporter, PluginConfig
 from physgraph_core.optional import require
+from physgraph_core.pipeline.drawers import drawer_walls
 from physgraph_core.types import Material, SceneGraph
 
-from physgraph_core.pipeline.drawers import drawer_walls
 from .sim_model import (  # noqa: F401  (convex_hull, NameTable: re-exported for callers)
     MeshSettings,
     NameTable,
@@ -208,8 +208,10 @@ class SceneBuilder:
     """Accumulates the MJCF tree and the mesh files it references."""
 
     def __init__(self, config: MujocoExporterConfig, name: str = "physgraph_scene",
-                 meshdir: str = MESH_DIR, pieces: dict[str, list] | None = None) -> None:
+                 meshdir: str = MESH_DIR, pieces: dict[str, list] | None = None,
+                 write_meshes: bool = True) -> None:
         self.config = config
+        self.write_meshes = write_meshes  # False: the files exist (an object's own MJCF)
         self.pieces = pieces or {}  # part name -> convex collision pieces (collision=vhacd)
         self.up = np.array([0.0, 0.0, 1.0])  # set from the graph by build_scene
         self.meshes: dict[str, bytes] = {}  # file name in meshes/ -> STL bytes
@@ -271,9 +273,10 @@ class SceneBuilder:
             self.note(part.name, walls=str(len(walls)))
 
     def _mesh_asset(self, name: str, mesh, frame: np.ndarray) -> None:
-        local = mesh.copy()
-        local.apply_translation(-frame)
-        self.meshes[f"{name}.stl"] = local.export(file_type="stl")
+        if self.write_meshes:
+            local = mesh.copy()
+            local.apply_translation(-frame)
+            self.meshes[f"{name}.stl"] = local.export(file_type="stl")
         ET.SubElement(self.asset, "mesh", name=name, file=f"{name}.stl")
 
     def add_inertial(self, body: ET.Element, model: ObjectModel, name: str,
@@ -458,7 +461,8 @@ def object_scene(graph: SceneGraph, model: ObjectModel, config: MujocoExporterCo
                  pieces: dict[str, list] | None = None) -> bytes:
     """One object alone (``objects/<name>.xml``: its bodies, a floor under it, the light;
     meshes from the scene's ``../meshes``), so a robot can load just the cabinet."""
-    builder = SceneBuilder(config, name=model.name, meshdir=f"../{MESH_DIR}", pieces=pieces)
+    builder = SceneBuilder(config, name=model.name, meshdir=f"../{MESH_DIR}", pieces=pieces,
+                           write_meshes=False)
     builder.up = world_up(config, graph)
     builder.add_object(model)
     builder.add_environment(SceneGraph([model.obj], provenance=graph.provenance))
@@ -478,7 +482,7 @@ def fix_unsupported_bodies(xml_path: Path, start: dict[str, str], seconds: float
     free = {b.get("name"): b for b in root.iter("body") if b.find("freejoint") is not None}
     if not free:
         return []
-    from .robot_checks import free_bodies, settle_moves
+    from .robot_checks import free_bodies, gravity_up, settle_moves
 
     def unsettled() -> list[str]:
         model = mujoco.MjModel.from_xml_path(str(xml_path))
@@ -491,8 +495,7 @@ def fix_unsupported_bodies(xml_path: Path, start: dict[str, str], seconds: float
         model = mujoco.MjModel.from_xml_path(str(xml_path))
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
-        gravity = np.asarray(model.opt.gravity, float)
-        up = -gravity / (np.linalg.norm(gravity) or 1.0)
+        up = gravity_up(model)
         world, custom = root.find("worldbody"), root.find("custom")
         for name in unsupported:
             pad = support_pad(model, data, name, up)
@@ -513,7 +516,7 @@ def fix_unsupported_bodies(xml_path: Path, start: dict[str, str], seconds: float
         free[name].remove(free[name].find("freejoint"))
         if name in start:
             free[name].set("pos", start[name])
-    if unsupported or pads:
+    if unsupported:
         _write_tree(root, xml_path)
     return unsupported
 

@@ -12,6 +12,28 @@ from typing import Any
 import numpy as np
 
 
+def gravity_up(model: Any) -> np.ndarray:
+    """The unit vector against the model's gravity."""
+    gravity = np.asarray(model.opt.gravity, float)
+    return -gravity / (np.linalg.norm(gravity) or 1.0)
+
+
+def compile_beside(xml: Path, root: ET.Element, name: str) -> tuple[Any, Any]:
+    """``root`` (an edited copy of ``xml``'s tree) compiled from a temporary file beside
+    ``xml`` (mesh paths are relative), at rest: (model, data)."""
+    import mujoco
+
+    probe = xml.with_name(f".{name}_check.xml")
+    probe.write_bytes(ET.tostring(root))
+    try:
+        model = mujoco.MjModel.from_xml_path(str(probe))
+    finally:
+        probe.unlink(missing_ok=True)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
 def free_bodies(model: Any) -> list[int]:
     """Ids of the bodies with a freejoint (the objects a robot can pick up)."""
     import mujoco
@@ -67,14 +89,7 @@ def lift_with_weld(xml: Path, body: str, height: float = 0.1) -> float:
     if eq is None:
         eq = ET.SubElement(root, "equality")
     ET.SubElement(eq, "weld", body1="gripper", body2=body)
-    probe = xml.with_name(".lift_check.xml")  # beside it: mesh paths are relative
-    probe.write_bytes(ET.tostring(root))
-    try:
-        model = mujoco.MjModel.from_xml_path(str(probe))
-    finally:
-        probe.unlink(missing_ok=True)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
+    model, data = compile_beside(xml, root, "lift")
     b = model.body(body).id
     z0, start = float(data.xpos[b][2]), data.mocap_pos[0].copy()
     steps = int(1.0 / model.opt.timestep)
@@ -85,36 +100,28 @@ def lift_with_weld(xml: Path, body: str, height: float = 0.1) -> float:
 
 
 def with_free_probe(xml: Path, name: str, pos: str, mass: float, **geom: str) -> tuple[Any, Any]:
-    """The exported scene plus a free body ``name`` (one geom) at ``pos``, compiled (from a
-    file beside ``xml``: mesh paths are relative), at rest: (model, data)."""
-    import mujoco
-
+    """The exported scene plus a free body ``name`` (one geom) at ``pos``, compiled
+    (``compile_beside``), at rest: (model, data)."""
     root = ET.parse(xml).getroot()
     body = ET.SubElement(root.find("worldbody"), "body", name=name, pos=pos)
     ET.SubElement(body, "freejoint")
     ET.SubElement(body, "inertial", pos="0 0 0", mass=repr(mass),
                   diaginertia=" ".join([repr(mass * 4e-4)] * 3))
     ET.SubElement(body, "geom", **geom)
-    probe = xml.with_name(f".{name}_check.xml")
-    probe.write_bytes(ET.tostring(root))
-    try:
-        model = mujoco.MjModel.from_xml_path(str(probe))
-    finally:
-        probe.unlink(missing_ok=True)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    return model, data
+    return compile_beside(xml, root, name)
 
 
 def drawer_bottoms(model: Any) -> dict[int, int]:
     """Actuator id -> the bottom wall geom of the drawer it drives (``drawer_walls``)."""
+    import mujoco
+
     out = {}
     for a in range(model.nu):
         joint = model.joint(int(model.actuator(a).trnid[0]))
         body = model.body(int(joint.bodyid[0])).name
-        for g in range(model.ngeom):
-            if model.geom(g).name == f"{body}_bottom":
-                out[a] = g
+        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{body}_bottom")
+        if g >= 0:
+            out[a] = int(g)
     return out
 
 
@@ -130,8 +137,7 @@ def pull_a_box_in_the_drawer(xml: Path, actuator: int, half: float = 0.02, pull_
     bottom = drawer_bottoms(base)[actuator]
     data0 = mujoco.MjData(base)
     mujoco.mj_forward(base, data0)
-    gravity = np.asarray(base.opt.gravity, float)
-    up = -gravity / (np.linalg.norm(gravity) or 1.0)
+    up = gravity_up(base)
     rot = data0.geom_xmat[bottom].reshape(3, 3)
     thick = float(np.abs(rot.T @ up) @ base.geom_size[bottom])  # half-extent along up
     pos = data0.geom_xpos[bottom] + (thick + half + 1e-3) * up

@@ -15,9 +15,9 @@ Both exporters describe the same articulated model, built here from a ``SceneGra
 * **Inertials** (``part_masses``, ``mesh_inertia``): each part's ``mass_kg`` from the graph
   (the pipeline's split by material and occupancy), or for a graph without part masses the
   object's ``mass_kg`` split by density x hull volume (articulated parts first, at least
-  ``min_part_mass_kg``, fixed parts share the rest); each part's inertia is the mesh's (trimesh mass properties, uniform
-  density) scaled to that mass, made positive definite and triangle-valid
-  (``positive_inertia``).
+  ``min_part_mass_kg``, fixed parts share the rest); each part's inertia is the mesh's
+  (trimesh mass properties, uniform density) scaled to that mass, made positive definite
+  and triangle-valid (``positive_inertia``).
 
 Everything is in the world frame of the scene graph (no rotations): a body's frame is a
 translation of the world frame, so an axis in the world is the same axis in every body.

@@ -45,9 +45,9 @@ import numpy as np
 
 from physgraph_core import atomic
 from physgraph_core.interfaces import Exporter, PluginConfig
+from physgraph_core.pipeline.drawers import drawer_walls
 from physgraph_core.types import SceneGraph
 
-from physgraph_core.pipeline.drawers import drawer_walls
 from .mujoco_mjcf import build_models, check_collision, collision_pieces, world_up
 from .sim_model import ObjectModel, PartModel, fmt_numbers, safe_folder
 
@@ -86,8 +86,9 @@ def _rotation_rpy(axis: np.ndarray, angle: float) -> np.ndarray:
 class UrdfBuilder:
     def __init__(self, config: UrdfExporterConfig, name: str = "physgraph_scene",
                  mesh_dir: str = MESH_DIR, pieces: dict[str, list] | None = None,
-                 up: np.ndarray | None = None) -> None:
+                 up: np.ndarray | None = None, write_meshes: bool = True) -> None:
         self.config = config
+        self.write_meshes = write_meshes  # False: the files exist (an object's own URDF)
         self.mesh_dir = mesh_dir  # as the URDF file sees the meshes folder
         self.pieces = pieces or {}  # part name -> convex collision pieces (collision=vhacd)
         self.up = np.array([0.0, 0.0, 1.0]) if up is None else up
@@ -101,9 +102,10 @@ class UrdfBuilder:
         ET.SubElement(el, "origin", xyz="0 0 0", rpy="0 0 0")
         ET.SubElement(ET.SubElement(el, "geometry"), "mesh",
                       filename=f"{self.mesh_dir}/{name}.stl")
-        local = mesh.copy()
-        local.apply_translation(-frame)
-        self.meshes[f"{name}.stl"] = local.export(file_type="stl")
+        if self.write_meshes:
+            local = mesh.copy()
+            local.apply_translation(-frame)
+            self.meshes[f"{name}.stl"] = local.export(file_type="stl")
 
     def _box(self, parent: ET.Element, tag: str, center: np.ndarray, half: np.ndarray,
              rpy: np.ndarray | None = None) -> None:
@@ -230,7 +232,7 @@ def object_urdf(graph: SceneGraph, model: ObjectModel, config: UrdfExporterConfi
                 pieces: dict[str, list] | None = None) -> bytes:
     """One object alone (``objects/<name>.urdf``, meshes from ``../meshes``)."""
     builder = UrdfBuilder(config, name=model.name, mesh_dir=f"../{MESH_DIR}", pieces=pieces,
-                          up=world_up(config, graph))
+                          up=world_up(config, graph), write_meshes=False)
     builder.add_object(model)
     return builder.xml_bytes()
 
